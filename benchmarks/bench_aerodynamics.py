@@ -28,7 +28,6 @@ Timings are wall-clock medians after one warm-up call, on whatever machine runs 
 from __future__ import annotations
 
 import argparse
-import time
 
 import jax
 import jax.numpy as jnp
@@ -37,6 +36,11 @@ import numpy as np
 import jaxwing  # noqa: F401  (float64)
 from jaxwing.aerodynamics.interface import Reference, SurfaceMesh, flight_state
 from jaxwing.aerodynamics.vlm import VortexLattice
+
+try:
+    from timing import ratio, time_call
+except ImportError:  # run as a module from the repository root
+    from benchmarks.timing import ratio, time_call
 
 LATTICES = {100: (4, 25), 500: (4, 125), 1000: (4, 250), 4000: (8, 500)}
 
@@ -53,24 +57,20 @@ def half_wing(nc, ns, span=30.0, root=4.0, taper=0.4, sweep_le=np.deg2rad(25.0))
                        symmetric=True)
 
 
-def timed(fn, *args, reps):
-    jax.block_until_ready(fn(*args))
-    ts = []
-    for _ in range(reps):
-        t = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts)), float(np.min(ts))
-
-
-def run(n, reps, method):
-    nc, ns = LATTICES[n]
-    mesh = half_wing(nc, ns)
+def _reference_and_flight(mesh):
     area = float(np.sum(0.5 * (mesh.vertices[-1, 1:, 0] - mesh.vertices[0, 1:, 0]
                                + mesh.vertices[-1, :-1, 0] - mesh.vertices[0, :-1, 0])
                         * np.diff(mesh.vertices[0, :, 1]))) * 2
     ref = Reference(jnp.asarray(area), jnp.asarray(area / 30.0), jnp.asarray(30.0), jnp.zeros(3))
-    flight = flight_state(200.0, 0.4, alpha=np.deg2rad(3.0), mach=0.6)
+    return ref, flight_state(200.0, 0.4, alpha=np.deg2rad(3.0), mach=0.6)
+
+
+def run_size(n, reps, method, mesh=None) -> list:
+    """Solve (CL) and gradient (of the sum of squared strip lifts w.r.t. all vertices)
+    of the lattice with about n panels, or of `mesh` when given: two `Timing` rows."""
+    mesh = mesh if mesh is not None else half_wing(*LATTICES[n])
+    nc, ns = mesh.shape
+    ref, flight = _reference_and_flight(mesh)
 
     def solve(vertices):
         m = SurfaceMesh(vertices, mesh.camber_slope, mesh.control_index, mesh.control_gain, symmetric=True)
@@ -79,21 +79,24 @@ def run(n, reps, method):
     def functional(vertices):
         return jnp.sum(solve(vertices).strip_forces[0][:, 2] ** 2)
 
-    fwd = jax.jit(lambda v: solve(v).CL)
-    grad = jax.jit(jax.grad(functional))
-    t = time.perf_counter()
-    fwd_c = fwd.lower(mesh.vertices).compile()
-    c_fwd = time.perf_counter() - t
-    t = time.perf_counter()
-    grad_c = grad.lower(mesh.vertices).compile()
-    c_grad = time.perf_counter() - t
-    t_fwd, m_fwd = timed(fwd_c, mesh.vertices, reps=reps)
-    t_grad, m_grad = timed(grad_c, mesh.vertices, reps=reps)
     N = nc * ns
-    print(f"{N:6d} panels ({nc:2d} x {ns:3d}) | compile solve {c_fwd:6.2f} s, gradient {c_grad:6.2f} s | "
-          f"solve {t_fwd * 1e3:8.1f} ms | gradient {t_grad * 1e3:8.1f} ms (x{t_grad / t_fwd:4.1f}) | "
-          f"solve + gradient {1e3 * (t_fwd + t_grad):8.1f} ms (min {1e3 * (m_fwd + m_grad):8.1f}) | "
+    kw = dict(repeats=reps, group="vlm", size=f"{N} panels ({nc} x {ns})")
+    tf, _ = time_call(f"VLM solve, {N} panels", jax.jit(lambda v: solve(v).CL), mesh.vertices, **kw)
+    tg, _ = time_call(f"VLM gradient (strip lifts w.r.t. vertices), {N} panels", jax.jit(jax.grad(functional)),
+                      mesh.vertices, **kw)
+    tg.notes["gradient/forward"] = ratio(tg, tf)
+    tf.notes["AIC MiB"] = round(N * N * 8 / 2**20, 1)
+    print(f"{N:6d} panels ({nc:2d} x {ns:3d}) | compile solve {tf.compile_s:6.2f} s, gradient {tg.compile_s:6.2f} s | "
+          f"solve {tf.median_s * 1e3:8.1f} ms | gradient {tg.median_s * 1e3:8.1f} ms (x{tg.median_s / tf.median_s:4.1f}) | "
+          f"solve + gradient {1e3 * (tf.median_s + tg.median_s):8.1f} ms (min {1e3 * (tf.min_s + tg.min_s):8.1f}) | "
           f"AIC {N * N * 8 / 2**20:6.1f} MiB", flush=True)
+    return [tf, tg]
+
+
+def run(quick: bool = False) -> list:
+    """The VLM rows of the summary: 100 and 1000 panels (quick: 100 and 500, 3 repetitions)."""
+    method = VortexLattice()
+    return [t for n in ((100, 500) if quick else (100, 1000)) for t in run_size(n, 3 if quick else 5, method)]
 
 
 def run_frozen(n, reps, method, n_dirs=250, full_dirs=25):
@@ -113,11 +116,8 @@ def run_frozen(n, reps, method, n_dirs=250, full_dirs=25):
 
     build = jax.jit(lambda v: method.influence((SurfaceMesh(v, mesh.camber_slope, mesh.control_index,
                                                             mesh.control_gain, symmetric=True),), flight))
-    t = time.perf_counter()
-    build_c = build.lower(mesh.vertices).compile()
-    c_build = time.perf_counter() - t
-    t_build, _ = timed(build_c, mesh.vertices, reps=reps)
-    infl = build_c(mesh.vertices)
+    tb, infl = time_call("influence()", build, mesh.vertices, repeats=reps)
+    c_build, t_build = tb.compile_s, tb.median_s
     frozen = jax.jit(strip_forces)
     full = jax.jit(lambda v: strip_forces(v, None))
     jac = lambda f: jax.jit(lambda v, D: jax.vmap(lambda d: jax.jvp(f, (v,), (d,))[1])(D))
@@ -127,10 +127,8 @@ def run_frozen(n, reps, method, n_dirs=250, full_dirs=25):
     for name, fn, args in [("frozen solve", frozen, (V1, infl)), ("full solve", full, (V1,)),
                            ("frozen jacfwd", jac_frozen, (V1, dirs[:n_dirs])),
                            ("full jacfwd", jac_full, (V1, dirs[:full_dirs]))]:
-        t = time.perf_counter()
-        c = jax.jit(fn).lower(*args).compile()
-        comp = time.perf_counter() - t
-        res[name] = (comp,) + timed(c, *args, reps=reps if name != "full jacfwd" else 1)
+        t, _ = time_call(name, jax.jit(fn), *args, repeats=reps if name != "full jacfwd" else 1)
+        res[name] = (t.compile_s, t.median_s, t.min_s)
     N = nc * ns
     err = float(jnp.linalg.norm(frozen(V1, infl) - full(V1)) / jnp.linalg.norm(full(V1)))
     print(f"frozen influence, {N} panels: influence() compile {c_build:5.2f} s, run {t_build * 1e3:7.1f} ms "
@@ -167,7 +165,7 @@ def main():
             run_frozen(n, a.reps, method, full_dirs=a.full_dirs)
         return
     for n in a.sizes:
-        run(n, a.reps, method)
+        run_size(n, a.reps, method)
 
 
 if __name__ == "__main__":

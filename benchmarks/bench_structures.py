@@ -22,9 +22,9 @@ from jaxwing.structures.solve import linear_solve, nonlinear_solve
 from jaxwing.structures.stiffness import SectionStiffness
 
 try:
-    from timing import print_table, time_call
+    from timing import print_table, ratio, time_call
 except ImportError:  # run as a module from the repository root
-    from benchmarks.timing import print_table, time_call
+    from benchmarks.timing import print_table, ratio, time_call
 
 
 def cantilever(n, L=30.0, EI=2e7):
@@ -36,13 +36,13 @@ def cantilever(n, L=30.0, EI=2e7):
     return model, point_load(model, n, force=(0.0, 0.0, 3 * EI / L**2))
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("sizes", nargs="*", type=int, default=[16, 64, 256])
-    ap.add_argument("--reps", type=int, default=5)
-    a = ap.parse_args()
-    timings, extra = [], {}
-    for n in a.sizes:
+def run(quick: bool = False, sizes=None, reps=None) -> list:
+    """Timings of the linear and nonlinear solves and of the nonlinear gradient
+    (`Timing` rows, group "structures"); `quick`: 16 and 64 elements, 3 repetitions."""
+    sizes = sizes or ([16, 64] if quick else [16, 64, 256])
+    reps = reps or (3 if quick else 5)
+    timings = []
+    for n in sizes:
         model, loads = cantilever(n)
 
         def tip(EI, nonlinear):
@@ -52,18 +52,28 @@ def main():
 
         EI0 = model.section.EI_flap
         rows = {}
-        for name, f in (("linear solve", jax.jit(lambda EI: tip(EI, False))),
-                        ("nonlinear solve", jax.jit(lambda EI: tip(EI, True))),
-                        ("gradient of nonlinear tip deflection", jax.jit(jax.grad(lambda EI: tip(EI, True))))):
-            t, _ = time_call(f"{name}, {n} elements", f, EI0, repeats=a.reps)
+        for name, f in (("linear beam solve", jax.jit(lambda EI: tip(EI, False))),
+                        ("nonlinear beam solve", jax.jit(lambda EI: tip(EI, True))),
+                        ("nonlinear beam gradient (tip w.r.t. EI)", jax.jit(jax.grad(lambda EI: tip(EI, True))))):
+            t, _ = time_call(f"{name}, {n} el", f, EI0, repeats=reps, group="structures", size=f"{n} elements")
             timings.append(t)
-            rows[name] = t.median_s
+            rows[name] = t
             print(t.row(), flush=True)
         sol = nonlinear_solve(model, loads)
-        extra[f"{n} elements: gradient/forward (nonlinear)"] = round(
-            rows["gradient of nonlinear tip deflection"] / rows["nonlinear solve"], 2)
-        extra[f"{n} elements: Newton iterations"] = int(sol.num_steps)
-    print_table("Beam solver, cantilever F L^2/EI = 3", timings, extra)
+        g = rows["nonlinear beam gradient (tip w.r.t. EI)"]
+        g.notes["gradient/forward"] = ratio(g, rows["nonlinear beam solve"])
+        rows["nonlinear beam solve"].notes["Newton iterations"] = int(sol.num_steps)
+    return timings
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("sizes", nargs="*", type=int, default=[16, 64, 256])
+    ap.add_argument("--reps", type=int, default=5)
+    a = ap.parse_args()
+    timings = run(sizes=a.sizes, reps=a.reps)
+    print_table("Beam solver, cantilever F L^2/EI = 3", timings,
+                {f"{t.name}: {k}": v for t in timings for k, v in t.notes.items()})
 
 
 if __name__ == "__main__":
