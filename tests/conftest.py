@@ -1,11 +1,24 @@
 """Shared test helpers. Importing jaxwing enables float64 for the whole session."""
 
+import os
+import tempfile
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxwing  # noqa: F401  (enables x64)
+
+# Persistent XLA compilation cache shared by the xdist workers and by later runs: many
+# test files compile the same solver on the same shapes, and compile time, not run
+# time, dominates this suite. Entries are keyed by the HLO, the jax version and the
+# flags, so a stale entry is never used; only compilations over 1 s are stored.
+jax.config.update(
+    "jax_compilation_cache_dir",
+    os.environ.get("JAXWING_TEST_CACHE", os.path.join(tempfile.gettempdir(), "jaxwing-test-jax-cache")),
+)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def central_fd(f, x, h):
