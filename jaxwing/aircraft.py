@@ -12,12 +12,13 @@ Layout of a file (see the built-in ones for complete, commented examples)::
 
     [aircraft]          name, description
     [aero_reference]    area_m2, span_m, chord_m, moment_point_m = [x, y, z]
-    [masses]            mtow_kg, mzfw_kg, mlw_kg, oew_kg, secondary_structure_fraction
+    [masses]            mtow_kg, mzfw_kg, mlw_kg, oew_kg, secondary_structure_fraction,
+                        secondary_structure_mass_kg (optional: a fixed secondary mass)
     [speeds]            mach_c and one of vc_eas_m_s / design_altitude_m;
                         vd_eas_m_s, mach_d, max_operating_altitude_m (optional)
     [material]          name (built-in) and/or youngs_modulus_pa, shear_modulus_pa,
                         density_kg_m3, allowable_stress_pa (or yield_strength_pa and
-                        factor_of_safety), allowable_shear_pa
+                        factor_of_safety), allowable_shear_pa (or shear_yield_ratio)
     [[surfaces]]        name, root_leading_edge_m, symmetric, n_chord, spacing, chord_spacing
       [[surfaces.partitions]]  span_m, root_chord_m, tip_chord_m, sweep_deg,
                         dihedral_deg, root_twist_deg, tip_twist_deg,
@@ -199,13 +200,19 @@ class Fuel:
 
 @dataclass(frozen=True)
 class Masses:
-    """Design masses, kg, and the secondary-structure fraction of the wing mass."""
+    """Design masses, kg, and the secondary wing structure.
+
+    `secondary_structure_mass_kg` (both sides), when given, is the seed's input: a
+    fixed secondary mass (thesis 3.2.2, 4.2.1: 2644 kg for the A320, its Table 7 wing
+    minus wingbox for every aircraft), spread uniformly as inertial relief. Without it
+    the secondary mass is `secondary_structure_fraction` of the computed wing mass."""
 
     mtow_kg: float
     mzfw_kg: float
     mlw_kg: float
     oew_kg: float | None
     secondary_structure_fraction: float
+    secondary_structure_mass_kg: float | None = None
 
 
 @dataclass(frozen=True)
@@ -231,7 +238,9 @@ class Speeds:
 
 @dataclass(frozen=True)
 class Material:
-    """Wingbox material; `allowable_stress_pa` already includes the factor of safety."""
+    """Wingbox material. `allowable_stress_pa` / `allowable_shear_pa` are the allowables
+    at limit load (the factor of safety included: yield / FoS, seed eqs. 9-10); when the
+    file gives `yield_strength_pa` and `factor_of_safety`, they are kept as well."""
 
     name: str
     youngs_modulus_pa: float
@@ -340,13 +349,19 @@ class Aircraft:
 
 BUILTIN_MATERIALS: dict[str, dict[str, float]] = {
     # dAEDalus 'aluminum' (dAEDalusNXT structures/class_material.m, (C) 2011 K. Seywald,
-    # the seed's author): allowables include the factor of safety (seed 2.2.1, 2.5).
+    # the seed's author): E, G, rho and sigma = 250 MPa, read as the tensile *yield*
+    # strength with FoS 1.5 (seed eq. 9 and 2.5: "the allowable yield stress ... includes
+    # a factor of safety ... FoS = 1.5, equivalent to a layout for the ultimate load with
+    # the yield tensile strength"; the successor's sizing rule multiplies the loads by
+    # its safety_factor = 1.5 against 250 MPa), so sigma_alw = 166.7 MPa; shear by eq. 10,
+    # tau_alw = 0.55 sigma_yield / FoS = 91.7 MPa.
     "daedalus_aluminium": {
         "youngs_modulus_pa": 68.9e9,
         "shear_modulus_pa": 26.0e9,
         "density_kg_m3": 2800.0,
-        "allowable_stress_pa": 250.0e6,
-        "allowable_shear_pa": 250.0e6,
+        "yield_strength_pa": 250.0e6,
+        "factor_of_safety": 1.5,
+        "shear_yield_ratio": 0.55,
     },
     # ASM Aerospace Specification Metals data sheets (typical values), with FoS 1.5.
     "aluminium_2024_t3": {
@@ -693,13 +708,16 @@ def _fuel(d, src, surfaces: dict[str, Surface]) -> Fuel:
 
 
 def _masses(d, src) -> Masses:
-    t = _Table(d, "masses", ("mtow_kg", "mzfw_kg", "mlw_kg", "oew_kg", "secondary_structure_fraction"), src)
+    t = _Table(d, "masses", ("mtow_kg", "mzfw_kg", "mlw_kg", "oew_kg", "secondary_structure_fraction",
+                             "secondary_structure_mass_kg"), src)
     m = Masses(
         mtow_kg=t.number("mtow_kg", lo=10.0, hi=1.5e6, strict_lo=True, unit_hints=_MASS_HINTS),
         mzfw_kg=t.number("mzfw_kg", lo=10.0, hi=1.5e6, strict_lo=True, unit_hints=_MASS_HINTS),
         mlw_kg=t.number("mlw_kg", lo=10.0, hi=1.5e6, strict_lo=True, unit_hints=_MASS_HINTS),
         oew_kg=t.number("oew_kg", None, lo=10.0, hi=1.5e6, unit_hints=_MASS_HINTS),
         secondary_structure_fraction=t.number("secondary_structure_fraction", 0.3, lo=0.0, hi=0.9),
+        secondary_structure_mass_kg=t.number("secondary_structure_mass_kg", None, lo=0.0, hi=5e5,
+                                             unit_hints=_MASS_HINTS),
     )
     if m.mzfw_kg > m.mtow_kg:
         t.fail("mzfw_kg", f"MZFW ({m.mzfw_kg:g} kg) exceeds MTOW ({m.mtow_kg:g} kg)")
@@ -742,7 +760,7 @@ def _speeds(d, src) -> Speeds:
 
 _MATERIAL_KEYS = (
     "name", "youngs_modulus_pa", "shear_modulus_pa", "density_kg_m3", "allowable_stress_pa",
-    "allowable_shear_pa", "yield_strength_pa", "factor_of_safety",
+    "allowable_shear_pa", "yield_strength_pa", "factor_of_safety", "shear_yield_ratio",
 )  # fmt: skip
 
 
@@ -760,13 +778,18 @@ def _material(d, src) -> Material:
     g = m.number("shear_modulus_pa", lo=1e7, hi=1e12, unit_hints=_PA_HINTS)
     ys = m.number("yield_strength_pa", None, lo=1e6, hi=1e10, unit_hints=_PA_HINTS)
     fos = m.number("factor_of_safety", None, lo=1.0, hi=5.0)
-    if m.has("allowable_stress_pa"):
+    ratio = m.number("shear_yield_ratio", None, lo=0.1, hi=1.0)
+    if m.has("allowable_stress_pa") and "allowable_stress_pa" in d:
         allow = m.number("allowable_stress_pa", lo=1e6, hi=1e10, unit_hints=_PA_HINTS)
-    elif ys is not None and fos is not None:
+    elif ys is not None and fos is not None:  # the file's own allowable wins over these
         allow = ys / fos
+    elif m.has("allowable_stress_pa"):
+        allow = m.number("allowable_stress_pa", lo=1e6, hi=1e10, unit_hints=_PA_HINTS)
     else:
         t.fail("allowable_stress_pa", "give 'allowable_stress_pa', or 'yield_strength_pa' and 'factor_of_safety'")
     shear = m.number("allowable_shear_pa", None, lo=1e6, hi=1e10, unit_hints=_PA_HINTS)
+    if shear is None and ratio is not None:
+        shear = ratio * allow  # seed eq. 10: tau_alw = 0.55 sigma_yield / FoS
     if g >= e:
         t.fail("shear_modulus_pa", f"shear modulus ({g:g} Pa) should be below Young's modulus ({e:g} Pa)")
     return Material(

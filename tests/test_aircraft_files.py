@@ -44,7 +44,11 @@ def test_builtin_definition_loads_and_is_plausible(name):
     m = a.masses
     assert m.mzfw_kg <= m.mlw_kg <= m.mtow_kg  # true for every aircraft of the thesis
     assert m.secondary_structure_fraction == 0.3  # thesis 4.2.1
-    assert a.material.allowable_stress_pa == 250e6  # thesis, all aircraft
+    # thesis 4.2.1 / A.1: 250 MPa tensile yield, FoS 1.5 (eq. 9), shear 0.55 of it (eq. 10)
+    mat = a.material
+    assert (mat.yield_strength_pa, mat.factor_of_safety) == (250e6, 1.5)
+    assert mat.allowable_stress_pa == pytest.approx(250e6 / 1.5, rel=1e-15)
+    assert mat.allowable_shear_pa == pytest.approx(0.55 * 250e6 / 1.5, rel=1e-15)
     ds = a.speeds.design_speeds()
     assert float(ds.mach_d) < 1.0 and float(ds.v_d_eas) > float(ds.v_c_eas)
     assert 15e3 < float(ds.design_dynamic_pressure) < 35e3  # Pa, transport design dives
@@ -106,6 +110,28 @@ def test_weight_efficiency_of_the_reference_tables_matches_table_8():
         assert e1 == pytest.approx(a.reference["E1_pct"], abs=0.01), name
 
 
+def test_fixed_secondary_masses_are_the_thesis_wing_minus_wingbox():
+    """The seed's secondary wing mass is an input (4.2.1: 2644 kg for the A320); its
+    Table 7 has predicted wing - predicted wingbox = actual wing - actual wingbox."""
+    for name in ("a320_200", "do728", "b747_100"):
+        a = load_aircraft(name)
+        r = a.reference
+        assert a.masses.secondary_structure_mass_kg == pytest.approx(r["actual_wing_kg"] - r["actual_wingbox_kg"], abs=0.05)
+    assert load_aircraft("global_express").masses.secondary_structure_mass_kg is None  # no wing mass published
+
+
+def test_material_allowables_from_yield_or_given_directly():
+    d = base()
+    a = parse_aircraft(d, "test.toml")  # built-in daedalus_aluminium: 250 MPa yield, FoS 1.5
+    assert a.material.allowable_stress_pa == pytest.approx(250e6 / 1.5)
+    assert a.material.allowable_shear_pa == pytest.approx(0.55 * 250e6 / 1.5)  # seed eq. 10
+    d["material"] |= {"yield_strength_pa": 300e6, "factor_of_safety": 2.0}
+    a = parse_aircraft(d, "test.toml")
+    assert (a.material.allowable_stress_pa, a.material.allowable_shear_pa) == pytest.approx((150e6, 0.55 * 150e6))
+    d["material"] = {"name": "daedalus_aluminium", "allowable_stress_pa": 200e6}  # the file's allowable wins
+    assert parse_aircraft(d, "test.toml").material.allowable_stress_pa == 200e6
+
+
 THESIS_JSON = Path(__file__).resolve().parents[2] / "shared" / "reference" / "thesis_results.json"
 
 
@@ -145,7 +171,7 @@ name = "daedalus_aluminium"
 name = "wing"
 root_leading_edge_m = [0.0, 0.0, 0.0]
 symmetric = true
-n_chord = 2
+n_chord = 4                     # the aileron (hinge 0.75) needs a panel behind its hinge
   [[surfaces.partitions]]
   span_m = 15.0
   root_chord_m = 5.0

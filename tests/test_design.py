@@ -7,6 +7,7 @@ Mach 0.5 user cases (no transonic warning, no gust slope needed).
 
 import json
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -23,53 +24,11 @@ from jaxwing.loads.cases import make_load_case
 from jaxwing.structures import loads as sl
 from jaxwing.structures.model import structural_mass
 from jaxwing.structures.section import SEED_K_E, SEED_T_MIN, WingboxThicknesses
+from test_aircraft_files import BASE
 
-SMALL = """
-[aircraft]
-name = "small test wing"
-[aero_reference]
-area_m2 = 100.0
-span_m = 30.0
-[masses]
-mtow_kg = 60000.0
-mzfw_kg = 50000.0
-mlw_kg = 55000.0
-secondary_structure_fraction = 0.3
-[speeds]
-mach_c = 0.8
-vc_eas_m_s = 170.0
-[material]
-name = "daedalus_aluminium"
-[[surfaces]]
-name = "wing"
-root_leading_edge_m = [0.0, 0.0, 0.0]
-symmetric = true
-n_chord = 2
-  [[surfaces.partitions]]
-  span_m = 15.0
-  root_chord_m = 5.0
-  tip_chord_m = 1.7
-  sweep_deg = 25.0
-  dihedral_deg = 5.0
-  root_twist_deg = 2.0
-  tip_twist_deg = -1.0
-  root_thickness_ratio = 0.14
-  tip_thickness_ratio = 0.10
-  front_spar = 0.15
-  rear_spar = [0.6, 0.65]
-  n_span = 6
-[[engines]]
-name = "engine"
-surface = "wing"
-mass_kg = 3000.0
-spanwise_position_m = 5.0
-thrust_n = 100000.0
-[fuel]
-surface = "wing"
-fuelled_span = [0.0, 0.7]
-mass_kg = 8000.0
-density_kg_m3 = 785.0
-"""
+# The test wing of the definition-file tests (one TOML for both files): 15 m half span,
+# 25 deg sweep, an engine, wing fuel over 70 % of the span, an aileron.
+SMALL = BASE
 
 
 @pytest.fixture(scope="module")
@@ -171,11 +130,14 @@ def test_mass_items_add_up(wing, design):
     S = dm.with_thicknesses(t).aero.structure
     # skins + spars: both sides of the section's rho A L
     assert float(m.skins_kg + m.spars_kg) == pytest.approx(2 * float(structural_mass(S)), rel=1e-12)
-    # ribs, eq. 16 by hand: k_r rho S (1 m + (t_root + t_tip)/2)
-    ribs = 0.5e-3 * 2800.0 * ac.surfaces[0].projected_area_m2 * (1.0 + (5.0 * 0.14 + 1.7 * 0.10) / 2)
+    # ribs, eq. 16 as the seed writes it, by hand: k_r rho S (1 m + (c_root + c_tip)/2)
+    ribs = 0.5e-3 * 2800.0 * ac.surfaces[0].projected_area_m2 * (1.0 + (5.0 + 1.7) / 2)
     assert float(m.ribs_kg) == pytest.approx(ribs, rel=1e-12)
     assert float(m.wingbox_kg) == pytest.approx(float(m.skins_kg + m.spars_kg + m.ribs_kg), rel=1e-14)
-    assert float(m.secondary_kg / m.wing_kg) == pytest.approx(0.3, rel=1e-12)
+    assert float(m.secondary_kg / m.wing_kg) == pytest.approx(0.3, rel=1e-12)  # no fixed mass in the file
+    # a fixed secondary mass (the seed's input, `secondary_structure_mass_kg`) is taken as given
+    fixed = wing_mass(eqx.tree_at(lambda d: d.secondary_mass_kg, dm, jnp.asarray(2644.0)), t)
+    assert float(fixed.secondary_kg) == 2644.0 and float(fixed.wingbox_kg) == float(m.wingbox_kg)
     d = m.as_dict(ac.masses.mtow_kg, 100.0)
     assert d["E1_pct"] == pytest.approx(100 * d["wing_kg"] / 60000.0)
     assert d["E2_kg_m2"] == pytest.approx(d["wing_kg"] / 100.0)

@@ -7,9 +7,14 @@ distribution and the secondary-structure fraction. Only the thicknesses (arrays 
 fixed shape) change between sizing iterations, so every jitted solve compiles once per
 aircraft (`with_thicknesses` swaps the section stiffness with `eqx.tree_at`).
 
-Scope (first end-to-end version):
+Scope:
     * one symmetric lifting surface carrying the whole aircraft's lift (the seed's
       wing-only model, 4.2.1), modelled as a half wing clamped at the root (y = 0);
+      by default the file's first symmetric surface. A box-wing or C-wing is one such
+      surface folded into a chain (front wing, tip fin, rear wing); where the file
+      joins it to another surface (`[[joints]]`, the box-wing's rear wing on the fin)
+      that node is supported, the other surface taken as rigid (`_joint_supports`);
+      other surfaces (vertical tails) are not modelled;
       symmetric load cases. Antisymmetric cases (roll) run on the full-span model
       (`full_span=True`: left tip to right tip, clamped at the centre node); the
       sized design stays symmetric (`fold_half`).
@@ -73,8 +78,13 @@ class DesignModel(eqx.Module):
         node_eta: (n_nodes,) eta of every node (from the root, on either side).
         secondary_fraction: secondary structure / total wing mass, -.
         wing_area_m2: planform area of the whole wing (both sides), m^2.
-        root_thickness_m, tip_thickness_m: maximum airfoil thickness at root and tip, m
-            (eq. 16).
+        root_thickness_m, tip_thickness_m: maximum airfoil thickness at root and tip, m.
+        secondary_mass_kg: fixed secondary structure mass of the whole wing, kg (the
+            seed's input, 3.2.2 and 4.2.1); 0 means `secondary_fraction` of the
+            computed wing mass instead.
+        rib_root_m, rib_tip_m: the root and tip lengths in the bracket of the rib
+            formula (seed eq. 16): the root and tip *chords*, m, as the seed's text
+            defines them (see `jaxwing.design.mass`).
         mirror: 2.0 for the half model of a symmetric wing (masses count both sides),
             1.0 for the full-span model.
         names: static, names of the point masses.
@@ -91,6 +101,9 @@ class DesignModel(eqx.Module):
     wing_area_m2: Float[Array, ""]
     root_thickness_m: Float[Array, ""]
     tip_thickness_m: Float[Array, ""]
+    secondary_mass_kg: Float[Array, ""]
+    rib_root_m: Float[Array, ""]
+    rib_tip_m: Float[Array, ""]
     mirror: float = eqx.field(static=True, default=2.0)
     names: tuple = eqx.field(static=True, default=())
 
@@ -137,8 +150,34 @@ def _overlap(a0, a1, b0, b1):
     return np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0.0, None)
 
 
+def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None):
+    """A copy of `aircraft` whose surfaces have `n_span` spanwise panels (= beam
+    elements) in total, spread over the partitions in proportion to their span (at
+    least one each, largest remainders first), and `n_chord` chordwise panels. Equal
+    numbers give models of equal array shapes across aircraft (one compilation)."""
+    import dataclasses as dc
+
+    surfaces = []
+    for s in aircraft.surfaces:
+        parts = s.partitions
+        if n_span is not None:
+            if n_span < len(parts):
+                raise JaxwingInputError(f"n_span: {n_span} panels for surface {s.name!r} of {len(parts)} partitions; "
+                                        "need at least one per partition")
+            spans = np.array([p.span_m for p in parts])
+            share = 1 + (n_span - len(parts)) * spans / spans.sum()
+            k = np.floor(share).astype(int)
+            for i in np.argsort(-(share - k))[: n_span - k.sum()]:
+                k[i] += 1
+            parts = tuple(dc.replace(p, n_span=int(n)) for p, n in zip(parts, k))
+        surfaces.append(dc.replace(s, partitions=parts, n_chord=s.n_chord if n_chord is None else int(n_chord)))
+    return dc.replace(aircraft, surfaces=tuple(surfaces))
+
+
 def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, *,
-                       surface: str | None = None, full_span: bool = False) -> DesignModel:
+                       surface: str | None = None, full_span: bool = False,
+                       n_span: int | None = None, n_chord: int | None = None,
+                       n_point_masses: int | None = None) -> DesignModel:
     """The half-wing `DesignModel` of `aircraft` (a parsed `jaxwing.aircraft.Aircraft`).
 
     Args:
@@ -151,14 +190,22 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
             centre node (for antisymmetric cases: roll); masses are not mirrored.
             Thicknesses stay per element of the full beam; see `fold_half` /
             `unfold_half` for the symmetric design's half parametrisation.
+        n_span, n_chord: mesh override (`with_mesh`): total spanwise panels (= beam
+            elements of the half wing) and chordwise panels; default the file's.
+        n_point_masses: pad the engines and gear of the model to this many point
+            masses (zero-mass entries at the root node), so that aircraft with
+            different numbers of engines give models of the same shapes.
     """
-    if len(aircraft.surfaces) != 1 and surface is None:
-        raise JaxwingInputError(
-            f"{aircraft.name}: {len(aircraft.surfaces)} lifting surfaces; the design pipeline "
-            "handles one symmetric wing so far (box-wing / C-wing not yet supported)")
+    if n_span is not None or n_chord is not None:
+        aircraft = with_mesh(aircraft, n_span, n_chord)
     surfs = lifting_surfaces(aircraft)
     names = [s.name for s in aircraft.surfaces]
-    name = surface or names[0]
+    if surface is None:  # the wing: the first symmetric surface
+        sym = [s.name for s in aircraft.surfaces if s.symmetric]
+        if not sym:
+            raise JaxwingInputError(f"{aircraft.name}: no symmetric lifting surface (wing) to design")
+        surface = sym[0]
+    name = surface
     if name not in names:
         raise JaxwingInputError(f"surface: no surface named {name!r}; have {names}")
     idx = names.index(name)
@@ -174,7 +221,10 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
     if thicknesses is None:
         thicknesses = WingboxThicknesses.uniform(jnp.full(ne, 0.01), jnp.full(ne, 0.01))
     sec = section_stiffness(geometry, thicknesses, material)
-    structure = beam_model(axis.nodes, sec, axis.up, clamped=(axis.root_node,))
+    clamped, pinned = [axis.root_node], []
+    for node, kind in _joint_supports(aircraft, name, axis):
+        (clamped if kind == "rigid" else pinned).append(node)
+    structure = beam_model(axis.nodes, sec, axis.up, clamped=tuple(clamped), pinned=tuple(pinned))
     ar = aircraft.aero_reference
     ref = Reference(jnp.asarray(ar.area_m2), jnp.asarray(ar.chord_m), jnp.asarray(ar.span_m),
                     jnp.asarray(ar.moment_point_m, float))
@@ -203,7 +253,15 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
             pm_mass.append(item.mass_kg)
             pm_off.append(p - nodes[node] + off)
             pm_names.append(item.name + ("" if sgn > 0 else "_left"))
-    pms = PointMasses(pm_node, pm_mass, np.asarray(pm_off)) if pm_node else None
+    if n_point_masses is not None:
+        if len(pm_node) > n_point_masses:
+            raise JaxwingInputError(f"n_point_masses: {n_point_masses} is fewer than the model's "
+                                    f"{len(pm_node)} engines and gear legs")
+        pad = n_point_masses - len(pm_node)
+        pm_node += [r] * pad
+        pm_mass += [0.0] * pad
+        pm_off += [np.zeros(3)] * pad
+    pms = PointMasses(pm_node, pm_mass, np.asarray(pm_off).reshape(-1, 3)) if pm_node else None
 
     # Fuel share per element: box volume inside the fuelled span.
     fuel = np.zeros(ne)
@@ -219,12 +277,49 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
             raise JaxwingInputError(f"fuel.fuelled_span: {f.fuelled_span} covers no part of surface {name!r}")
         fuel = vol / vol.sum()
 
-    sec_frac = aircraft.masses.secondary_structure_fraction
-    c_root = float(sdef.partitions[0].root_chord_m) * sdef.partitions[0].root_thickness_ratio
-    c_tip = float(sdef.partitions[-1].tip_chord_m) * sdef.partitions[-1].tip_thickness_ratio
-    return DesignModel(aero, axis, geometry, material, pms, jnp.asarray(fuel), jnp.asarray(eta),
-                       jnp.asarray(float(sec_frac)), jnp.asarray(sdef.projected_area_m2),
-                       jnp.asarray(c_root), jnp.asarray(c_tip), 1.0 if full_span else 2.0, tuple(pm_names))
+    masses = aircraft.masses
+    sec_fixed = masses.secondary_structure_mass_kg or 0.0
+    p0, p1 = sdef.partitions[0], sdef.partitions[-1]
+    f = jnp.asarray
+    return DesignModel(
+        aero=aero, axis=axis, geometry=geometry, material=material, point_masses=pms,
+        fuel_fraction=f(fuel), node_eta=f(eta),
+        secondary_fraction=f(float(masses.secondary_structure_fraction)),
+        wing_area_m2=f(sdef.projected_area_m2),
+        root_thickness_m=f(p0.root_chord_m * p0.root_thickness_ratio),
+        tip_thickness_m=f(p1.tip_chord_m * p1.tip_thickness_ratio),
+        secondary_mass_kg=f(float(sec_fixed)),
+        rib_root_m=f(float(p0.root_chord_m)), rib_tip_m=f(float(p1.tip_chord_m)),
+        mirror=1.0 if full_span else 2.0, names=tuple(pm_names))
+
+
+def _joint_supports(aircraft, name: str, axis: ElasticAxis):
+    """(node, kind) supports where the file joins surface `name` to another surface
+    (box-wing: the rear-wing end on the fin, [[joints]]). The other surface is not
+    modelled: it is taken as rigid, so a "rigid" joint clamps the node and a "ball"
+    joint pins it (translations fixed), on both sides of a full-span model. This is
+    the seed's box-wing idealisation, "double clamped and statically overdetermined"
+    (4.3.1), with the file's joint kind."""
+    nodes = np.asarray(axis.nodes)
+    r = axis.root_node
+    out = []
+    for j in getattr(aircraft, "joints", ()):
+        if name not in j.surfaces:
+            continue
+        k = j.surfaces.index(name)
+        other = j.surfaces[1 - k]
+        if other == name:
+            continue
+        eta = j.etas[k]
+        sides = [nodes[r:]] + ([nodes[: r + 1][::-1]] if r > 0 else [])
+        offsets = [r] + ([0] if r > 0 else [])
+        for side, off, flip in zip(sides, offsets, (False, True)):
+            e = _node_eta(side)
+            i = int(np.argmin(np.abs(e - eta)))
+            node = (r - i) if flip else (off + i)
+            if node != r:
+                out.append((node, j.kind))
+    return out
 
 
 def case_flight(case: LoadCase, full_span: bool = False) -> FlightState:

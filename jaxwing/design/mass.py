@@ -2,12 +2,21 @@
 
     skins, spars   sum over elements of rho t_wall l_wall L (thin-wall areas from the
                    exact hollow-rectangle area split by wall), times 2 for a half model
-    ribs           eq. 16 (`jaxwing.structures.section.rib_mass`) with the wing
-                   planform area (both sides) and the root/tip airfoil thicknesses
+    ribs           eq. 16, W_rib = k_r rho S (1 m + (c_root + c_tip)/2) with the wing
+                   planform area S (both sides) and, as the seed's text defines them,
+                   the root and tip *chords* (`DesignModel.rib_root_m`, `rib_tip_m`;
+                   `jaxwing.structures.section.rib_mass`). Torenbeek/EMWET's form has
+                   airfoil thicknesses there, about 0.15 of the chords: for the A320
+                   264 kg instead of 820 kg. We follow the seed's text, since we
+                   reproduce its masses.
     primary        skins + spars + ribs: the seed's "wingbox mass" (thesis 4.2.1:
                    wing 8811 kg = wingbox 6167 kg + secondary 2644 kg, so its wingbox
                    is everything but the secondary structure)
-    secondary      fraction f of the total wing mass: wing = primary / (1 - f)
+    secondary      the seed's input, a fixed mass (`DesignModel.secondary_mass_kg`;
+                   thesis Table 3: wing = wingbox + 2644 kg in every case, and
+                   Table 7: predicted wing - predicted wingbox = actual wing - actual
+                   wingbox for every aircraft); where no mass is given, the fraction f
+                   of the total wing mass: wing = primary / (1 - f)
     E1 = wing / MTOW (-), E2 = wing / S (kg/m^2), S the planform area (seed Table 8).
 """
 
@@ -68,10 +77,11 @@ def wing_mass(dm, t: WingboxThicknesses) -> WingMass:
     """`WingMass` of the design model `dm` (a `jaxwing.design.build.DesignModel`) with
     element thicknesses `t` (m)."""
     skins, spars = wall_masses(dm, t)
-    ribs = rib_mass(dm.wing_area_m2, dm.material.rho, dm.root_thickness_m, dm.tip_thickness_m)
+    ribs = rib_mass(dm.wing_area_m2, dm.material.rho, dm.rib_root_m, dm.rib_tip_m)
     f = dm.secondary_fraction
     primary = skins + spars + ribs
-    secondary = f / (1.0 - f) * primary
+    fixed = dm.secondary_mass_kg
+    secondary = jnp.where(fixed > 0, fixed, f / (1.0 - f) * primary)
     return WingMass(skins, spars, ribs, secondary)
 
 
