@@ -1,0 +1,105 @@
+"""Stress, gauge and deflection constraints of the wingbox, and their KS aggregation.
+
+Convention: a constraint is a dimensionless g with g <= 0 admissible (utilisation
+minus one for stresses).
+
+Stress criteria (per element, at both element ends, per wall):
+    "seed" (default): the seed's sizing criteria read as stresses (eqs. 9-15), the
+        same idealisation as `jaxwing.structures.section.size_wingbox`, so that a
+        fully-stressed design has g = 0 exactly in every load-sized wall:
+            skins   sigma = |M2| / (k_e h w t_skin)            <= sigma_alw
+            spars   tau = (3|V3|/(4h) + |T|/(2hw)) / t_spar   <= tau_alw
+    "von_mises": the beam-theory stress recovery of
+        `jaxwing.structures.section.section_stresses` (N, M2, M3, V2, V3, T), von
+        Mises stress per wall against sigma_alw.
+The absolute values are written as the maximum over the sign combinations
+(+-M2; +-V3 +-T), each of which is a smooth function of the design; the KS
+aggregate then stays smooth where a moment changes sign.
+
+KS aggregation (Kreisselmeier-Steinhauser), for m constraints g_i:
+    KS_rho(g) = g_max + ln(sum_i exp(rho (g_i - g_max))) / rho
+is smooth and bounds the maximum from above:
+    g_max <= KS_rho(g) <= g_max + ln(m) / rho,
+so KS <= 0 guarantees every g_i <= 0 (conservative). The bound is reached only when
+all m constraints are equal (a fully-stressed design); with n_a nearly active ones the
+margin is about ln(n_a) / rho. Default rho = 200 (in utilisation units): 16 elements x
+2 ends x 4 walls x 2-4 signs ~ 300 constraints give at most ln(300)/200 = 2.9 %
+utilisation margin, typically ln(30)/200 = 1.7 %.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from jaxwing._checks import check_positive
+from jaxwing.structures.material import allowable_shear_stress, allowable_stress
+from jaxwing.structures.section import SEED_K_E, WingboxGeometry, WingboxThicknesses, section_stresses
+
+#: Default KS aggregation parameter (utilisation units), see the module docstring.
+DEFAULT_KS_RHO = 200.0
+
+
+def ks_max(g: Float[Array, "... m"], rho=DEFAULT_KS_RHO, axis=-1) -> Float[Array, "..."]:
+    """KS aggregate of g along `axis`: a smooth upper bound of max(g), exceeding it by
+    at most ln(m)/rho (see the module docstring). Shifted by the maximum (no overflow);
+    the gradient is the softmax weights, exact also where the maximum switches."""
+    g = jnp.asarray(g)
+    rho = jnp.asarray(rho, float)
+    gmax = jax.lax.stop_gradient(jnp.max(g, axis=axis, keepdims=True))
+    out = gmax + jnp.log(jnp.sum(jnp.exp(rho * (g - gmax)), axis=axis, keepdims=True)) / rho
+    return jnp.squeeze(out, axis=axis)
+
+
+def ks_bound(m: int, rho=DEFAULT_KS_RHO) -> float:
+    """The largest possible excess KS - max over m constraints, ln(m)/rho."""
+    return float(jnp.log(m) / rho)
+
+
+def seed_stress_constraints(forces, geometry: WingboxGeometry, t: WingboxThicknesses, material,
+                            k_e=SEED_K_E) -> Float[Array, "e 16"]:
+    """The seed's stress criteria as g = stress / allowable - 1 per element, (n_elem, 16):
+    columns 0-3 upper skin (+M2, -M2 at both ends), 4-7 lower skin, 8-11 front spar
+    (the four sign combinations +-(3 V3/(4h) +- T/(2hw)), whose maximum is
+    3|V3|/(4h) + |T|/(2hw)), 12-15 rear spar. `forces`: `ElementForces` (M2 (e, 2) at both ends, V3 and T (e,))."""
+    h, w = geometry.height, geometry.width
+    s_alw, t_alw = allowable_stress(material), allowable_shear_stress(material)
+    m2 = forces.M2  # (e, 2)
+    m_signed = jnp.concatenate([m2, -m2], axis=-1)  # (e, 4)
+    den = k_e * h * w * s_alw
+    up = m_signed / (den * t.upper_skin)[:, None] - 1.0
+    lo = m_signed / (den * t.lower_skin)[:, None] - 1.0
+    qv = 3.0 * forces.V3 / (4.0 * h)
+    qt = forces.T / (2.0 * h * w)
+    # |a| + |b| = max(|a + b|, |a - b|) = max over the four signs of +-(a +- b)
+    q = jnp.stack([qv + qt, qv - qt, -qv - qt, -qv + qt], axis=-1)  # (e, 4)
+    fr = q / (t_alw * t.front_spar)[:, None] - 1.0
+    re = q / (t_alw * t.rear_spar)[:, None] - 1.0
+    return jnp.concatenate([up, lo, fr, re], axis=-1)
+
+
+def von_mises_constraints(forces, geometry: WingboxGeometry, t: WingboxThicknesses, material) -> Float[Array, "e 8"]:
+    """Von Mises stress / sigma_alw - 1 per wall (upper, lower, front, rear) at both
+    element ends, (n_elem, 8), from `section_stresses` (beam theory, product of inertia
+    neglected)."""
+    s_alw = allowable_stress(material)
+
+    def at_end(k):
+        s = section_stresses(geometry, t, forces.N, forces.M2[:, k], forces.M3[:, k], forces.V3, forces.V2, forces.T)
+        return s.von_mises / s_alw - 1.0
+
+    return jnp.concatenate([at_end(0), at_end(1)], axis=-1)
+
+
+def min_gauge_constraints(t: WingboxThicknesses, t_min) -> Float[Array, "e 4"]:
+    """1 - t / t_min per wall (<= 0 when the gauge is respected); the optimiser keeps
+    the gauge as a bound, this is for reporting."""
+    t_min = check_positive("t_min (m)", jnp.asarray(t_min, float))
+    return jnp.stack([1.0 - t.upper_skin / t_min, 1.0 - t.lower_skin / t_min,
+                      1.0 - t.front_spar / t_min, 1.0 - t.rear_spar / t_min], axis=-1)
+
+
+def tip_deflection_constraint(q_nodes: Float[Array, "n 6"], tip_node: int, limit_m) -> Float[Array, ""]:
+    """|w_tip| / limit - 1 (vertical tip displacement, m, against `limit_m`)."""
+    return jnp.abs(q_nodes[tip_node, 2]) / limit_m - 1.0

@@ -1,0 +1,356 @@
+"""The wingbox optimisation problem: design variables, objective and constraints as
+pure, jitted functions of one flat vector.
+
+Design variables (`DesignVariables`, half wing, root to tip; the design is symmetric):
+    thicknesses   upper and lower skin, front and rear spar per element, m;
+    twist         jig-twist change at the beam nodes 1..n (the root node is fixed:
+                  a uniform twist is the trim angle's job), rad, nose up positive,
+                  a rotation of the jig mesh about the elastic axis, added to the
+                  file's twist (optional: `design_twist=True`).
+The optimiser sees a flat vector z (`WingboxProblem.to_vector` / `from_vector`):
+    log t = log t_min + (log t_max - log t_min) sigmoid(z_t)
+keeps every wall between the minimum gauge t_min and t_max (a fraction of the box
+height for skins, of its width for spars) as smooth bounds, so the inner problem is
+unconstrained; twist z_tw is in degrees.
+
+Objective: the wing mass of `jaxwing.design.mass.wing_mass` (wingbox + secondary
+structure, or the wingbox alone with `objective="wingbox"`), over `mass_ref_kg`.
+
+Constraints, g <= 0 (`constraints`): per load case the KS aggregate of the stress
+constraints of every element (`jaxwing.optimisation.constraints`; or, with
+`aggregate="elements"`, every element constraint itself), then the optional
+limits in this order: tip deflection per case (|w_tip| <= limit), induced drag of the
+trimmed 1 g cruise case (C_Di <= (1 + allowance) C_Di of the reference design).
+Every case is trimmed (the equilibrium solves for alpha so that L = n m g).
+
+Evaluation: the symmetric cases are stacked and solved together with `jax.vmap` on
+the half model; the roll case (antisymmetric) on its own full-span model with the
+unfolded (mirrored) thicknesses and twist. Derivatives come from the implicit
+differentiation of every trimmed equilibrium (`solve_aeroelastic`'s custom JVP, one
+adjoint solve per case in reverse mode); the Newton iterations are never unrolled.
+A non-converged equilibrium is reported in `Evaluation.status` (and makes
+`objective_and_constraints` NaN), never returned as a valid number.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from jaxwing._checks import JaxwingInputError, check_positive
+from jaxwing.coupling.equilibrium import CoupledNewton, solve_aeroelastic
+from jaxwing.coupling.transfer import deform_mesh
+from jaxwing.design.build import DesignModel, case_flight, dead_loads, lift_target, unfold_half
+from jaxwing.design.mass import wing_mass
+from jaxwing.design.sizing import default_aero, nonstructural_mass_per_length
+from jaxwing.loads.cases import LoadCase, stack_load_cases
+from jaxwing.optimisation.constraints import (
+    DEFAULT_KS_RHO, ks_max, seed_stress_constraints, von_mises_constraints,
+)
+from jaxwing.structures.section import SEED_K_E, SEED_T_MIN, WingboxThicknesses
+from jaxwing.structures.solve import element_forces
+
+_WALLS = ("upper_skin", "lower_skin", "front_spar", "rear_spar")
+
+
+class DesignVariables(eqx.Module):
+    """Half-wing design: `thicknesses` (n_elem,) per wall, m; `twist` (n_elem,) jig-twist
+    change at nodes 1..n_elem (root fixed), rad."""
+
+    thicknesses: WingboxThicknesses
+    twist: Float[Array, " e"]
+
+
+class Evaluation(eqx.Module):
+    """Everything one evaluation of the problem computes (SI units; c = cases).
+
+    mass_kg: objective mass (wing or wingbox), kg.  mass: `WingMass` items.
+    g_stress: (c, m) element stress constraints per case (padded with -1 for the
+        half-model cases, which have fewer elements than the full-span roll model).
+    ks: (c,) KS aggregate per case.  extra: (k,) optional constraints (deflection,
+        cruise drag).  constraints: (c + k,) all aggregated constraints.
+    alpha_rad, tip_deflection_m, CL, CDi: (c,) per case.
+    status, num_steps: (c,) equilibrium status (0 = converged) and Newton steps;
+        residual: (c,) scaled residual.
+    strip_y_m, strip_lift_n: (c, ns) spanwise station (y of the strip centre, right
+        half) and the strip's vertical force, N, on the deformed wing.
+    """
+
+    mass_kg: Float[Array, ""]
+    mass: object
+    g_stress: Float[Array, "c m"]
+    ks: Float[Array, " c"]
+    extra: Float[Array, " k"]
+    constraints: Float[Array, " ck"]
+    alpha_rad: Float[Array, " c"]
+    tip_deflection_m: Float[Array, " c"]
+    CL: Float[Array, " c"]
+    CDi: Float[Array, " c"]
+    status: Int[Array, " c"]
+    num_steps: Int[Array, " c"]
+    residual: Float[Array, " c"]
+    strip_y_m: Float[Array, "c s"]
+    strip_lift_n: Float[Array, "c s"]
+
+    @property
+    def converged(self):
+        return jnp.all(self.status == 0)
+
+
+def _twist_directions(nodes: np.ndarray) -> np.ndarray:
+    """Unit tangent of the beam line at every node, oriented toward +y (so that a
+    positive rotation about it is nose up on both halves), (n, 3)."""
+    d = np.diff(nodes, axis=0)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    t = np.concatenate([d[:1], 0.5 * (d[1:] + d[:-1]), d[-1:]])
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    return t * np.where(t[:, 1:2] < 0, -1.0, 1.0)
+
+
+def _twisted(dm: DesignModel, directions, twist_nodes) -> DesignModel:
+    """`dm` with its jig meshes rotated by `twist_nodes` (n_nodes,), rad, about the
+    elastic axis (the mesh-beam map's rotation of a beam state with only twist)."""
+    q = jnp.zeros((directions.shape[0], 6)).at[:, 3:].set(twist_nodes[:, None] * directions)
+    meshes = tuple(deform_mesh(m, q, b) for m, b in zip(dm.aero.meshes, dm.aero.maps))
+    return eqx.tree_at(lambda d: d.aero.meshes, dm, meshes)
+
+
+def _analyse(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero, k_e, criterion, tip_node, solver):
+    """One trimmed case on model `dm` with model thicknesses `t` (pure; vmappable)."""
+    dmt = dm.with_thicknesses(t)
+    dl = dead_loads(dmt, case, nonstructural_mass_per_length(dm, t))
+    sol = solve_aeroelastic(dmt.aero, aero, case_flight(case, dm.full_span), dl, lift_target=lift_target(case),
+                            throw=False, solver=solver)
+    ef = element_forces(dmt.aero.structure, sol.q, solver.nonlinear)
+    if criterion == "seed":
+        g = seed_stress_constraints(ef, dm.geometry, t, dm.material, k_e)
+    else:
+        g = von_mises_constraints(ef, dm.geometry, t, dm.material)
+    sf = sol.loads.strip_forces[0]
+    sp = sol.loads.strip_points[0]
+    return dict(g=g.reshape(-1), alpha=sol.alpha, tip=sol.q[tip_node, 2], CL=sol.loads.CL, CDi=sol.loads.CD_induced,
+                status=sol.result, steps=sol.num_steps, residual=sol.residual, y=sp[:, 1], lift=sf[:, 2])
+
+
+class WingboxProblem(eqx.Module):
+    """Mass minimisation of one wing's wingbox over its load cases (see the module
+    docstring). Build with `wingbox_problem`; all physical quantities are arrays, only
+    sizes, names and flags are static (one compile per problem shape).
+
+    Attributes:
+        half: half-wing `DesignModel` (symmetric cases). full: full-span model (roll) or None.
+        cases: the stacked symmetric `LoadCase`s (vmapped). roll: the antisymmetric case or None.
+        aero: the aerodynamic method. t_min_m: minimum gauge, m. t_max_m: (4, e) upper bounds, m.
+        k_e: the seed's bending factor. ks_rho: KS parameter. mass_ref_kg: objective scale.
+        tip_limit_m: tip-deflection limit, m (inf: none).
+        cdi_ref, cdi_allowance: reference induced drag of the cruise case and the
+            allowed relative increase (the cruise constraint is used when `cruise_index` >= 0).
+        twist_dir_half, twist_dir_full: (n_nodes, 3) twist axes.
+        case_names: static names, symmetric ones first then roll.
+    """
+
+    half: DesignModel
+    full: DesignModel | None
+    cases: LoadCase
+    roll: LoadCase | None
+    aero: object
+    t_min_m: Float[Array, ""]
+    t_max_m: Float[Array, "4 e"]
+    k_e: Float[Array, ""]
+    ks_rho: Float[Array, ""]
+    mass_ref_kg: Float[Array, ""]
+    tip_limit_m: Float[Array, ""]
+    cdi_ref: Float[Array, ""]
+    cdi_allowance: Float[Array, ""]
+    twist_dir_half: Float[Array, "n 3"]
+    twist_dir_full: Float[Array, "m 3"] | None
+    solver: CoupledNewton
+    case_names: tuple = eqx.field(static=True)
+    criterion: str = eqx.field(static=True, default="seed")
+    objective_item: str = eqx.field(static=True, default="wing")
+    design_twist: bool = eqx.field(static=True, default=False)
+    cruise_index: int = eqx.field(static=True, default=-1)
+    use_tip_limit: bool = eqx.field(static=True, default=False)
+    aggregate: str = eqx.field(static=True, default="ks")
+
+    @property
+    def n_elements(self) -> int:
+        return self.half.n_elements
+
+    @property
+    def n_cases(self) -> int:
+        return len(self.case_names)
+
+    @property
+    def constraint_names(self) -> tuple:
+        if self.aggregate == "ks":
+            names = tuple(f"stress KS {n}" for n in self.case_names)
+        else:
+            m = self.n_elements * 16 * (2 if self.roll is not None else 1)
+            names = tuple(f"stress {n} #{i}" for n in self.case_names for i in range(m))
+        if self.use_tip_limit:
+            names += tuple(f"tip deflection {n}" for n in self.case_names)
+        if self.cruise_index >= 0:
+            names += (f"cruise C_Di (+{100 * float(self.cdi_allowance):.1f} %)",)
+        return names
+
+    # ---------------------------------------------------------------- variables
+    def to_vector(self, x: DesignVariables) -> Float[Array, " v"]:
+        """Flat optimiser vector z of a design (inverse of `from_vector`); thicknesses
+        are clipped 2 % inside the bounds first (a sigmoid has no gradient at them)."""
+        lo, hi = jnp.log(self.t_min_m), jnp.log(self.t_max_m)
+        t = jnp.stack([getattr(x.thicknesses, w) for w in _WALLS])
+        s = (jnp.log(jnp.clip(t, 1.02 * self.t_min_m, 0.98 * self.t_max_m)) - lo) / (hi - lo)
+        z_t = jnp.log(s) - jnp.log1p(-s)
+        parts = [z_t.reshape(-1)]
+        if self.design_twist:
+            parts.append(jnp.degrees(x.twist))
+        return jnp.concatenate(parts)
+
+    def from_vector(self, z: Float[Array, " v"]) -> DesignVariables:
+        ne = self.n_elements
+        lo, hi = jnp.log(self.t_min_m), jnp.log(self.t_max_m)
+        t = jnp.exp(lo + (hi - lo) * jax.nn.sigmoid(z[: 4 * ne].reshape(4, ne)))
+        twist = jnp.radians(z[4 * ne:]) if self.design_twist else jnp.zeros(ne)
+        return DesignVariables(WingboxThicknesses(*t), twist)
+
+    # ---------------------------------------------------------------- physics
+    def evaluate(self, x: DesignVariables) -> Evaluation:
+        """All cases of design `x` (pure, jit-able; see `evaluate_jit`)."""
+        t = x.thicknesses
+        tw_half = jnp.concatenate([jnp.zeros(1), x.twist])
+        half = _twisted(self.half, self.twist_dir_half, tw_half) if self.design_twist else self.half
+        tip = self.half.n_elements
+        out = jax.vmap(lambda c: _analyse(half, c, t, self.aero, self.k_e, self.criterion, tip, self.solver))(self.cases)
+        if self.roll is not None:
+            full = self.full
+            if self.design_twist:
+                full = _twisted(full, self.twist_dir_full, jnp.concatenate([tw_half[:0:-1], tw_half]))
+            r = _analyse(full, self.roll, unfold_half(full, t), self.aero, self.k_e, self.criterion, -1, self.solver)
+            m = r["g"].shape[0]
+            pad = lambda a: jnp.pad(a, ((0, 0), (0, m - a.shape[1])), constant_values=-1.0)  # noqa: E731
+            out["g"] = pad(out["g"])
+            ns = r["y"].shape[0] // 2  # right half of the full span (left tip to right tip)
+            r["y"], r["lift"] = r["y"][ns:], r["lift"][ns:]
+            out = {k: jnp.concatenate([v, r[k][None]]) for k, v in out.items()}
+        ks = ks_max(out["g"], self.ks_rho)
+        extra = []
+        if self.use_tip_limit:
+            extra.append(jnp.abs(out["tip"]) / self.tip_limit_m - 1.0)
+        if self.cruise_index >= 0:
+            cdi = out["CDi"][self.cruise_index]
+            extra.append((cdi / (self.cdi_ref * (1.0 + self.cdi_allowance)) - 1.0)[None])
+        extra = jnp.concatenate(extra) if extra else jnp.zeros(0)
+        wm = wing_mass(self.half, t)
+        mass = wm.wing_kg if self.objective_item == "wing" else wm.wingbox_kg
+        agg = ks if self.aggregate == "ks" else out["g"].reshape(-1)
+        return Evaluation(mass, wm, out["g"], ks, extra, jnp.concatenate([agg, extra]), out["alpha"], out["tip"],
+                          out["CL"], out["CDi"], out["status"], out["steps"], out["residual"], out["y"], out["lift"])
+
+    def objective_and_constraints(self, z: Float[Array, " v"]):
+        """(objective f = mass / mass_ref, constraints g (c + k,)) of the flat vector z;
+        NaN where an equilibrium did not converge (so a line search backs off)."""
+        ev = self.evaluate(self.from_vector(z))
+        bad = jnp.where(ev.converged, 0.0, jnp.nan)
+        return ev.mass_kg / self.mass_ref_kg + bad, ev.constraints + bad
+
+    def objective(self, z):
+        return self.objective_and_constraints(z)[0]
+
+    def constraints(self, z):
+        return self.objective_and_constraints(z)[1]
+
+
+@eqx.filter_jit
+def evaluate_jit(problem: WingboxProblem, x: DesignVariables) -> Evaluation:
+    return problem.evaluate(x)
+
+
+def wingbox_problem(half: DesignModel, cases, *, full: DesignModel | None = None, aero=None,
+                    t_min=SEED_T_MIN, t_max_fraction=0.1, k_e=SEED_K_E, ks_rho=DEFAULT_KS_RHO,
+                    mass_ref_kg=None, criterion="seed", objective="wing", design_twist=False,
+                    tip_deflection_limit_m=None, cruise_case: LoadCase | None = None,
+                    cruise_cdi_ref=None, cruise_drag_allowance=0.01, aggregate="ks",
+                    solver: CoupledNewton | None = None) -> WingboxProblem:
+    """Build a `WingboxProblem`.
+
+    Args:
+        half: the half-wing `DesignModel` (`jaxwing.design.build.build_design_model`).
+        cases: load cases; symmetric ones run on `half` (vmapped), at most one
+            antisymmetric (roll) case on `full` (the full-span model of the same wing).
+        t_min: minimum gauge, m. t_max_fraction: upper bound of a skin (spar) as a
+            fraction of the box height (width).
+        ks_rho: KS parameter (see `jaxwing.optimisation.constraints`).
+        aggregate: "ks" (one KS constraint per case, conservative by up to
+            ln(m)/ks_rho) or "elements" (every element stress constraint is its own
+            constraint: the augmented Lagrangian's cost does not depend on their
+            number, one adjoint per case either way, and the optimum is not shifted
+            by the aggregation margin).
+        solver: the `CoupledNewton` settings of every equilibrium (default: nonlinear
+            beam, 3 load steps; the self-design uses the same default).
+        mass_ref_kg: objective scale, kg (default: the mass at 10 mm walls).
+        criterion: "seed" (the sizing criteria as stresses) or "von_mises".
+        objective: "wing" (wingbox + secondary) or "wingbox".
+        design_twist: add the jig twist at nodes 1..n as design variables.
+        tip_deflection_limit_m: |w_tip| limit in every case, m (None: no limit).
+        cruise_case: a symmetric 1 g case whose trimmed induced drag C_Di may grow by
+            at most `cruise_drag_allowance` (a fraction) over `cruise_cdi_ref`
+            (default: the value of the design passed to `with_cruise_reference`).
+    """
+    cases = list(cases)
+    if not cases:
+        raise JaxwingInputError("cases: need at least one load case")
+    sym = [c for c in cases if c.symmetric]
+    anti = [c for c in cases if not c.symmetric]
+    if len(anti) > 1:
+        raise JaxwingInputError(f"cases: at most one antisymmetric case, got {[c.name for c in anti]}")
+    if anti and full is None:
+        raise JaxwingInputError(f"load case {anti[0].name!r}: antisymmetric; pass full= (the full-span DesignModel)")
+    if criterion not in ("seed", "von_mises"):
+        raise JaxwingInputError(f"criterion: 'seed' or 'von_mises', got {criterion!r}")
+    if objective not in ("wing", "wingbox"):
+        raise JaxwingInputError(f"objective: 'wing' or 'wingbox', got {objective!r}")
+    if aggregate not in ("ks", "elements"):
+        raise JaxwingInputError(f"aggregate: 'ks' or 'elements', got {aggregate!r}")
+    if not sym:
+        raise JaxwingInputError("cases: need at least one symmetric case")
+    cruise_index = -1
+    if cruise_case is not None:
+        if not cruise_case.symmetric:
+            raise JaxwingInputError(f"cruise_case {cruise_case.name!r}: must be symmetric")
+        sym.append(cruise_case)
+        cruise_index = len(sym) - 1
+    check_positive("t_min (m)", jnp.asarray(t_min, float))
+    check_positive("ks_rho", jnp.asarray(ks_rho, float))
+    g = half.geometry
+    t_max = jnp.stack([t_max_fraction * g.height] * 2 + [t_max_fraction * g.width] * 2)
+    if bool(jnp.any(t_max <= 1.1 * t_min)):
+        raise JaxwingInputError("t_max_fraction: the upper thickness bound is below the minimum gauge somewhere")
+    if mass_ref_kg is None:
+        ne = half.n_elements
+        mass_ref_kg = wing_mass(half, WingboxThicknesses.uniform(jnp.full(ne, 0.01), jnp.full(ne, 0.01))).wing_kg
+    lim = jnp.inf if tip_deflection_limit_m is None else check_positive("tip_deflection_limit_m", jnp.asarray(tip_deflection_limit_m, float))
+    dir_full = None if full is None else jnp.asarray(_twist_directions(np.asarray(full.axis.nodes)))
+    return WingboxProblem(
+        half, full if anti else None, stack_load_cases(sym), anti[0] if anti else None, aero or default_aero(),
+        jnp.asarray(t_min, float), t_max, jnp.asarray(k_e, float), jnp.asarray(ks_rho, float),
+        jnp.asarray(mass_ref_kg, float), jnp.asarray(lim), jnp.asarray(1.0 if cruise_cdi_ref is None else cruise_cdi_ref, float),
+        jnp.asarray(cruise_drag_allowance, float), jnp.asarray(_twist_directions(np.asarray(half.axis.nodes))),
+        dir_full if anti else None, solver or CoupledNewton(), tuple(c.name for c in sym) + tuple(c.name for c in anti), criterion, objective,
+        design_twist, cruise_index, tip_deflection_limit_m is not None, aggregate)
+
+
+def with_cruise_reference(problem: WingboxProblem, x: DesignVariables) -> WingboxProblem:
+    """The problem with its cruise induced-drag reference set to that of design `x`."""
+    if problem.cruise_index < 0:
+        raise JaxwingInputError("with_cruise_reference: the problem has no cruise_case")
+    ev = evaluate_jit(problem, x)
+    return eqx.tree_at(lambda p: p.cdi_ref, problem, ev.CDi[problem.cruise_index])
+
+
+def initial_design(problem: WingboxProblem, thicknesses: WingboxThicknesses) -> DesignVariables:
+    """Design variables with thicknesses `thicknesses` (half wing) and no twist change."""
+    return DesignVariables(thicknesses, jnp.zeros(problem.n_elements))

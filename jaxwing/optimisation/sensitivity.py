@@ -1,0 +1,197 @@
+"""Exact derivatives of the fully-stressed self-design (seed Tables 4-6 by gradients).
+
+The merged fully-stressed design of `jaxwing.design.sizing.merged_design` is a fixed
+point of the sizing map
+    t* = S(t*, p),   S(t, p) = max over cases c of  size_wingbox(forces_c(t, p), p),
+where forces_c are the internal forces of the trimmed aeroelastic equilibrium of case
+c on the structure of thicknesses t (half wing; the roll case on the full-span model,
+folded), `size_wingbox` the seed's rules with the minimum gauge, and the element-wise
+maximum the choice of the critical (active) case per element. Where the active case
+and the gauge activity do not change under a small dp (the generic situation), S is
+smooth there and the implicit function theorem gives
+    dt*/dp = (I - dS/dt)^{-1} dS/dp,        dM/dp = dM/dt dt*/dp + dM/dp|_t,
+one linear solve with the (4 n_elem)^2 Jacobian of S (formed by forward mode, its
+columns through the implicitly differentiated equilibria; no iteration is unrolled).
+The derivative of `jnp.maximum` at the fixed point is that of the active case.
+
+Parameters p (`SizingParameters`):
+    sigma_scale         multiplies the material's allowables sigma_alw and tau_alw
+                        (the seed's tau_alw = 0.55 sigma_alw follows sigma_alw), -;
+    secondary_fraction  secondary structure / wing mass, -;
+    q_factor            design dynamic pressure factor: the placard's EAS v_C and v_D
+                        scaled by sqrt(q_factor) (q_D = rho0 v_D^2 / 2 scales by
+                        q_factor); the Mach limits stay; every case, its altitude,
+                        Mach number and gust load factor follow (`critical_load_cases`
+                        with traced design speeds).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from jaxwing._checks import JaxwingInputError
+from jaxwing.coupling.equilibrium import solve_aeroelastic
+from jaxwing.design.build import DesignModel, case_flight, dead_loads, fold_half, lift_target, unfold_half
+from jaxwing.design.mass import wing_mass
+from jaxwing.design.sizing import default_aero, lift_slope_function, nonstructural_mass_per_length
+from jaxwing.loads.cases import critical_load_cases, stack_load_cases
+from jaxwing.structures.section import SEED_K_E, SEED_T_MIN, WingboxThicknesses, size_wingbox
+from jaxwing.structures.solve import element_forces
+
+
+class SizingParameters(eqx.Module):
+    """The parameters of the sensitivity study (module docstring), scalars."""
+
+    sigma_scale: Float[Array, ""]
+    secondary_fraction: Float[Array, ""]
+    q_factor: Float[Array, ""]
+
+    def as_array(self):
+        return jnp.stack([self.sigma_scale, self.secondary_fraction, self.q_factor])
+
+    @classmethod
+    def from_array(cls, a):
+        return cls(a[0], a[1], a[2])
+
+
+PARAMETER_NAMES = ("sigma_scale", "secondary_fraction", "q_factor")
+
+
+def interpolated_lift_slope(dm: DesignModel, aero=None, machs=None):
+    """A differentiable dC_L/dalpha(Mach), 1/rad: `lift_slope_function`'s rigid-wing
+    values on a Mach grid (default 0.2 to 0.9 in steps of 0.025), interpolated
+    linearly (`jnp.interp`), so that the gust load factors can be traced."""
+    machs = np.arange(0.2, 0.9001, 0.025) if machs is None else np.asarray(machs, float)
+    vals = np.asarray(lift_slope_function(dm, aero)(machs))
+    grid, table = jnp.asarray(machs), jnp.asarray(vals)
+    return lambda mach: jnp.interp(mach, grid, table)
+
+
+def _with_params(dm: DesignModel, p: SizingParameters) -> DesignModel:
+    dm = eqx.tree_at(lambda d: d.material.sigma_yield, dm, dm.material.sigma_yield * p.sigma_scale)
+    return eqx.tree_at(lambda d: d.secondary_fraction, dm, jnp.asarray(p.secondary_fraction, float))
+
+
+def _size_case(dm: DesignModel, case, t: WingboxThicknesses, aero, k_e, t_min):
+    """Thicknesses case `case` asks for on structure `t` (the seed's rules), and the
+    equilibrium status."""
+    dmt = dm.with_thicknesses(t)
+    dl = dead_loads(dmt, case, nonstructural_mass_per_length(dm, t))
+    sol = solve_aeroelastic(dmt.aero, aero, case_flight(case, dm.full_span), dl, lift_target=lift_target(case),
+                            throw=False)
+    ef = element_forces(dmt.aero.structure, sol.q)
+    m_b = jnp.max(jnp.abs(ef.M2), axis=1)
+    tn = size_wingbox(m_b, ef.V3, ef.T, dm.geometry, dm.material, k_e=k_e, t_min_skin=t_min, t_min_spar=t_min)
+    return jnp.stack([tn.upper_skin, tn.lower_skin, tn.front_spar, tn.rear_spar]), sol.result
+
+
+class SizingMap:
+    """The sizing map S(t, p) of an aircraft (module docstring) and its fixed point.
+
+    Args:
+        aircraft: the parsed `Aircraft`. half / full: its half-wing and full-span
+            `DesignModel` (full only needed for an antisymmetric case).
+        case_names: critical case names (default: the file's), lateral gusts left out.
+        aero, k_e, t_min: as in `merged_design`.
+    Thicknesses are (4, n_elem) arrays here (upper, lower skin, front, rear spar), m.
+    """
+
+    def __init__(self, aircraft, half: DesignModel, full: DesignModel | None = None, case_names=None, aero=None,
+                 k_e=SEED_K_E, t_min=SEED_T_MIN, slope=None):
+        self.aircraft, self.half, self.full = aircraft, half, full
+        self.aero = aero or default_aero()
+        self.k_e, self.t_min = jnp.asarray(k_e, float), jnp.asarray(t_min, float)
+        self.slope = slope or interpolated_lift_slope(half, self.aero)
+        cases = critical_load_cases(aircraft, self.slope, include=case_names)
+        cases = [c for c in cases if c.kind != "gust_lateral"]
+        self.case_names = tuple(c.name for c in cases)
+        if any(not c.symmetric for c in cases) and full is None:
+            raise JaxwingInputError("SizingMap: an antisymmetric case needs the full-span model (full=)")
+        self.base = SizingParameters(jnp.asarray(1.0), jnp.asarray(half.secondary_fraction, float), jnp.asarray(1.0))
+        self._S = jax.jit(self._map)
+        self._jac = jax.jit(jax.jacfwd(self._map, argnums=(0, 1)))
+
+    def cases(self, q_factor):
+        ds = self.aircraft.speeds.design_speeds()
+        k = jnp.sqrt(q_factor)
+        ds = eqx.tree_at(lambda d: (d.v_c_eas, d.v_d_eas), ds, (ds.v_c_eas * k, ds.v_d_eas * k))
+        cases = critical_load_cases(self.aircraft, self.slope, include=self.case_names, design_speeds=ds)
+        return [dataclasses.replace(c, name="case", kind="case") for c in cases], [c.symmetric for c in cases]
+
+    def _map(self, t, pa):
+        """S(t, p): (4, e) thicknesses and (3,) parameters -> ((4, e) sized thicknesses,
+        (n_cases,) equilibrium statuses)."""
+        p = SizingParameters.from_array(pa)
+        half = _with_params(self.half, p)
+        cases, sym = self.cases(p.q_factor)
+        tw = WingboxThicknesses(*t)
+        sc = [c for c, s in zip(cases, sym) if s]
+        out, status = jax.vmap(lambda c: _size_case(half, c, tw, self.aero, self.k_e, self.t_min))(stack_load_cases(sc))
+        outs, stats = [out], [status]
+        for c, s in zip(cases, sym):
+            if not s:
+                full = _with_params(self.full, p)
+                tf, st = _size_case(full, c, unfold_half(full, tw), self.aero, self.k_e, self.t_min)
+                tf = fold_half(full, WingboxThicknesses(*tf))
+                outs.append(jnp.stack([tf.upper_skin, tf.lower_skin, tf.front_spar, tf.rear_spar])[None])
+                stats.append(st[None])
+        return jnp.max(jnp.concatenate(outs), axis=0), jnp.concatenate(stats)
+
+    def __call__(self, t, p: SizingParameters):
+        return self._S(t, p.as_array())
+
+    def mass(self, t, pa):
+        """Wingbox mass (skins + spars + ribs, both sides), kg."""
+        half = _with_params(self.half, SizingParameters.from_array(pa))
+        return wing_mass(half, WingboxThicknesses(*t)).wingbox_kg
+
+    def fixed_point(self, t0, p: SizingParameters | None = None, rtol=1e-10, max_iterations=200):
+        """Iterate t <- S(t, p) from t0 ((4, e) or `WingboxThicknesses`) until
+        max |dt| / t < rtol. Returns (t*, iterations, last change); raises when an
+        equilibrium fails or the iteration does not converge."""
+        p = p or self.base
+        t = jnp.stack([t0.upper_skin, t0.lower_skin, t0.front_spar, t0.rear_spar]) if isinstance(t0, WingboxThicknesses) else jnp.asarray(t0)
+        change = np.inf
+        for it in range(1, max_iterations + 1):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                tn, status = self(t, p)
+            if np.any(np.asarray(status) != 0):
+                bad = [n for n, s in zip(self.case_names, np.asarray(status)) if s != 0]
+                raise JaxwingInputError(f"fixed_point: the trimmed equilibrium failed in {bad} at {p}")
+            change = float(jnp.max(jnp.abs(tn - t) / t))
+            t = tn
+            if change < rtol:
+                return t, it, change
+        raise JaxwingInputError(f"fixed_point: no convergence in {max_iterations} iterations (change {change:.2e})")
+
+    def sensitivities(self, t_star, p: SizingParameters | None = None):
+        """Exact d(wingbox mass)/dp at the fixed point t* (module docstring).
+
+        Returns a dict: "dmass_dp" (3,) kg per unit of each parameter (`PARAMETER_NAMES`),
+        "dt_dp" (4, e, 3) m per unit, "contraction" the spectral radius of dS/dt (< 1:
+        the fixed-point iteration converges), "mass_kg"."""
+        p = p or self.base
+        pa = p.as_array()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            (St, Sp), _ = self._jac(t_star, pa)
+        n = t_star.size
+        A = np.asarray(St).reshape(n, n)
+        B = np.asarray(Sp).reshape(n, 3)
+        dt = np.linalg.solve(np.eye(n) - A, B)
+        gm_t, gm_p = jax.grad(self.mass, argnums=(0, 1))(t_star, pa)
+        dm = np.asarray(gm_t).reshape(-1) @ dt + np.asarray(gm_p)
+        return {"dmass_dp": dm, "dt_dp": dt.reshape(*t_star.shape, 3),
+                "contraction": float(np.max(np.abs(np.linalg.eigvals(A)))), "mass_kg": float(self.mass(t_star, pa))}
+
+    def perturbed(self, name: str, value, p: SizingParameters | None = None) -> SizingParameters:
+        p = p or self.base
+        return eqx.tree_at(lambda q: getattr(q, name), p, jnp.asarray(value, float))
