@@ -1,46 +1,103 @@
 """Command line interface.
 
-    jaxwing design [AIRCRAFT] [--json FILE] [--cases NAME,NAME,...] [--t-min M]
+    jaxwing design  [AIRCRAFT] [--json FILE] [--plots DIR] [--cases NAME,NAME,...] [--t-min M] [--quiet]
+    jaxwing analyse [AIRCRAFT] (--mach M | --speed-eas V) (--altitude-m H | --altitude-ft H)
+                    (--load-factor N | --cl CL) [--weight-kg W] [--fuel FRACTION]
+                    [--aileron-deg D] [--control NAME=DEG ...] [--thicknesses FILE.json]
+                    [--json FILE] [--plots DIR] [--no-divergence] [--quiet]
 
 AIRCRAFT is a built-in name (`jaxwing.aircraft.builtin_aircraft()`, default
-"a320_200") or a path to a TOML definition. `design` runs the wingbox self-design
-(`jaxwing.design.sizing.merged_design`) over the aircraft's critical load cases (symmetric
-ones on the half wing, the roll case on the full-span wing; lateral gusts are skipped,
-with a note in the output: they need side-force surfaces), prints per case the
-sized wingbox mass, tip deflection, root bending moment and trimmed alpha, then the
-merged masses next to the thesis's actual and dAEDalus values from the file's
-`[reference]` table, and the timings. `--json FILE` writes all of it (masses in kg,
-per-element thicknesses in m, the critical case per element).
+"a320_200") or a path to a TOML definition.
 
-User errors (`JaxwingInputError`: unknown aircraft, bad file, untrimmable case) print
-one line `jaxwing: error: ...` and exit with status 2, without a traceback.
+`design` runs the wingbox self-design (`jaxwing.design.sizing.merged_design`) over the
+aircraft's critical load cases (symmetric ones on the half wing, the roll case on the
+full-span wing; lateral gusts are skipped, with a note in the output: they need
+side-force surfaces), prints one line per case as it finishes (sized wingbox mass, tip
+deflection, root bending moment, trimmed alpha, time; `--quiet` turns these progress
+lines off), then the merged masses next to the thesis's actual and dAEDalus values
+from the file's `[reference]` table, and the timings. `--json FILE` writes all of it
+(masses in kg, per-element thicknesses in m, the critical case per element, per-case
+tip deflection and root bending moment, timings); `--plots DIR` writes PNGs
+(`jaxwing.plots`).
+
+`analyse` solves one steady flight state (`jaxwing.design.analysis`) on the wingbox
+given element by element in `--thicknesses FILE.json` (the keys upper_skin_m,
+lower_skin_m, front_spar_m, rear_spar_m, root to tip, m; a `jaxwing design --json`
+file works as it is), or else on the self-designed one (the design runs first). It
+prints the trimmed state, tip deflection and twist, root bending moment, the largest
+stress utilisation, the divergence dynamic pressure at the flight shape and a spanwise
+table of the flight shape against the jig shape.
+
+User errors (`JaxwingInputError`: unknown aircraft, bad file, bad option, untrimmable
+case) print one line `jaxwing: error: ...` and exit with status 2, without a
+traceback; no JSON file is written then (the file is written whole, at the end).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from jaxwing._checks import JaxwingInputError
 
 
-def _design(args) -> int:
-    t_start = time.perf_counter()
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors to `main` (exit status 2, one line)."""
+
+    def error(self, message):
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+def _write_json(path, data) -> None:
+    """Write `data` to `path` whole or not at all (temporary file, then rename)."""
+    p = Path(path)
+    try:
+        text = json.dumps(data, indent=2, allow_nan=True)
+        fd, tmp = tempfile.mkstemp(prefix=".jaxwing-", suffix=".json", dir=p.parent if str(p.parent) else ".")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, p)
+    except OSError as e:
+        raise JaxwingInputError(f"--json: cannot write {str(p)!r} ({e.strerror or e})") from None
+
+
+def _plot_dir(path) -> Path:
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise JaxwingInputError(f"--plots: cannot create directory {str(p)!r} ({e.strerror or e})") from None
+    return p
+
+
+# ------------------------------------------------------------------------------ design
+
+
+def _run_design(ac, args, say):
+    """Self-design of `ac` over its critical cases; returns a dict of everything the
+    commands report. `say(line)` prints progress (or nothing with --quiet)."""
     import numpy as np
 
-    from jaxwing.aircraft import load_aircraft
     from jaxwing.design.build import build_design_model
     from jaxwing.design.sizing import DESIGN_MAX_MACH, default_aero, lift_slope_function, merged_design
     from jaxwing.loads.cases import critical_load_cases
 
-    ac = load_aircraft(args.aircraft)
+    t_start = time.perf_counter()
     dm = build_design_model(ac)
     aero = default_aero()
     slope = lift_slope_function(dm, aero)
     include = None
-    if args.cases:
+    if getattr(args, "cases", None):
         include = [c.strip() for c in args.cases.split(",") if c.strip()]
     cases = critical_load_cases(ac, slope, include=include)
     # lateral gusts need side loads on a fin/winglet: not in the one-wing model yet
@@ -50,32 +107,66 @@ def _design(args) -> int:
         raise JaxwingInputError(f"cases: none of {[c.name for c in cases]} can be run by the one-wing model")
     full = build_design_model(ac, full_span=True) if any(not c.symmetric for c in run) else None
     t_setup = time.perf_counter() - t_start
-    print(f"jaxwing design: {ac.name} ({ac.source})")
     print(f"  half-wing model: {dm.n_elements} beam elements, VLM "
           f"{dm.aero.meshes[0].shape[0]} x {dm.aero.meshes[0].shape[1]} panels; material allowables "
           f"sigma = {float(dm.material.allowable_stress()) / 1e6:.1f} MPa, "
           f"tau = {float(dm.material.allowable_shear_stress()) / 1e6:.1f} MPa (from the file, FoS included)")
-    print(f"  cases run: {', '.join(c.name for c in run)}"
+    print(f"  design cases: {', '.join(c.name for c in run)}"
           + (f"; skipped: {', '.join(skipped)}" if skipped else "")
           + ("; roll on the full-span model (initial roll: full aileron, no roll rate, the rolling "
              "moment reacted at the root)" if full is not None else ""))
     if any(float(c.mach) > 0.7 for c in run):
         print(f"  note: Prandtl-Glauert VLM used up to M = {max(float(c.mach) for c in run):.3f} "
               f"(limit set to {DESIGN_MAX_MACH}; linear theory, as the seed's TORNADO)")
-    print()
-    hdr = f"  {'case':<14}{'n':>7}{'M':>7}{'EAS m/s':>9}{'iter':>6}{'wingbox kg':>12}{'tip defl m':>12}" \
-          f"{'root M MN m':>13}{'alpha deg':>11}{'time s':>8}"
-    print(hdr)
+    say("")
+    say(f"  {'case':<14}{'n':>7}{'M':>7}{'EAS m/s':>9}{'iter':>6}{'wingbox kg':>12}{'tip defl m':>12}"
+        f"{'root M MN m':>13}{'alpha deg':>11}{'time s':>8}")
 
     def show(r):
         c = next(c for c in run if c.name == r.name)
-        print(f"  {r.name:<14}{float(c.load_factor):7.3f}{float(c.mach):7.3f}{float(c.eas_m_s):9.1f}"
-              f"{r.iterations:6d}{float(r.mass.wingbox_kg):12.1f}{r.tip_deflection_m:12.3f}"
-              f"{r.root_bending_moment_nm / 1e6:13.3f}{np.degrees(r.alpha_rad):11.3f}{r.seconds:8.1f}"
-              + ("" if r.converged else "  NOT CONVERGED"), flush=True)
+        say(f"  {r.name:<14}{float(c.load_factor):7.3f}{float(c.mach):7.3f}{float(c.eas_m_s):9.1f}"
+            f"{r.iterations:6d}{float(r.mass.wingbox_kg):12.1f}{r.tip_deflection_m:12.3f}"
+            f"{r.root_bending_moment_nm / 1e6:13.3f}{np.degrees(r.alpha_rad):11.3f}{r.seconds:8.1f}"
+            + ("" if r.converged else "  NOT CONVERGED"))
 
     md = merged_design(dm, run, aero, refinement_passes=args.refinement_passes, t_min=args.t_min,
                        progress=show, full_model=full)
+    return dict(dm=dm, full=full, aero=aero, slope=slope, run=run, skipped=skipped, md=md,
+                t_setup=t_setup, t_total=time.perf_counter() - t_start)
+
+
+def _design_plots(ac, d, out_dir) -> list[str]:
+    """The design's PNGs from the results in `d` (no new solve)."""
+    from jaxwing import plots
+    from jaxwing.design.analysis import postprocess
+
+    out = _plot_dir(out_dir)
+    md, dm, full = d["md"], d["dm"], d["full"]
+    per_case = [postprocess(dm if c.symmetric else full, c, md.thicknesses, r)
+                for c, r in zip(d["run"], md.refined_results)]
+    files = [
+        plots.plot_planform(dm, out / "planform.png", f"{ac.name}: half-wing model"),
+        plots.plot_lift_distribution(per_case, out / "lift_distribution.png",
+                                     f"{ac.name}: spanwise lift per case (merged structure)"),
+        plots.plot_deflected_shape(per_case, out / "deflected_shape.png",
+                                   f"{ac.name}: jig and deflected shape per case (merged structure)"),
+        plots.plot_thicknesses(dm, md, out / "thicknesses.png", f"{ac.name}: merged wall thicknesses"),
+        plots.plot_vn(ac, out / "vn_diagram.png", lift_slope_per_rad=d["slope"], cases=d["run"]),
+    ]
+    return [str(f) for f in files]
+
+
+def _design(args) -> int:
+    import numpy as np
+
+    from jaxwing.aircraft import load_aircraft
+
+    t0 = time.perf_counter()
+    ac = load_aircraft(args.aircraft)
+    print(f"jaxwing design: {ac.name} ({ac.source})")
+    say = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))  # noqa: E731
+    d = _run_design(ac, args, say)
+    md, dm, run = d["md"], d["dm"], d["run"]
     mtow = ac.masses.mtow_kg
     area = ac.aero_reference.area_m2
     masses = md.mass.as_dict(mtow, area)
@@ -92,16 +183,22 @@ def _design(args) -> int:
     print(f"  {'mass item':<16}{'jaxwing':>11}{'actual':>11}{'dAEDalus':>11}{'vs actual':>11}")
     for label, key, ka, kd in rows:
         a = ref.get(ka) if ka else None
-        d = ref.get(kd) if kd else None
+        dd = ref.get(kd) if kd else None
         fmt = lambda v: f"{v:11.1f}" if isinstance(v, (int, float)) else f"{'-':>11}"  # noqa: E731
         dev = f"{100 * (masses[key] / a - 1):+10.1f}%" if isinstance(a, (int, float)) and a else f"{'':>11}"
-        print(f"  {label:<16}{fmt(masses[key])}{fmt(a)}{fmt(d)}{dev}")
+        print(f"  {label:<16}{fmt(masses[key])}{fmt(a)}{fmt(dd)}{dev}")
     print("  (wingbox = skins + spars + ribs, the thesis's wingbox = wing - secondary; "
           "dAEDalus = the thesis's TORNADO column, with the roll case)")
     print(f"  critical case per element (skins), root to tip: {', '.join(md.critical_skin)}")
-    t_total = time.perf_counter() - t_start
-    print(f"  timings: setup {t_setup:.1f} s, sizing {md.seconds:.1f} s "
-          f"(first case includes compilation: {md.case_results[0].seconds:.1f} s), total {t_total:.1f} s")
+    t_design = time.perf_counter() - t0
+    print(f"  timings: setup {d['t_setup']:.1f} s, sizing {md.seconds:.1f} s "
+          f"(first case includes compilation: {md.case_results[0].seconds:.1f} s), total {t_design:.1f} s")
+
+    plot_files = []
+    if args.plots:
+        tp = time.perf_counter()
+        plot_files = _design_plots(ac, d, args.plots)
+        print(f"  wrote {len(plot_files)} plots to {args.plots} ({time.perf_counter() - tp:.1f} s)")
 
     if args.json:
         t = md.thicknesses
@@ -109,7 +206,7 @@ def _design(args) -> int:
             "aircraft": ac.name,
             "source": ac.source,
             "cases_run": [c.name for c in run],
-            "cases_skipped": skipped,
+            "cases_skipped": d["skipped"],
             "masses": masses,
             "reference": ref,
             "allowable_stress_pa": float(dm.material.allowable_stress()),
@@ -125,6 +222,8 @@ def _design(args) -> int:
             },
             "cases": {
                 r.name: {
+                    "load_factor": float(c.load_factor), "mach": float(c.mach), "eas_m_s": float(c.eas_m_s),
+                    "altitude_m": float(c.altitude_m), "mass_kg": float(c.mass_kg),
                     "iterations": r.iterations, "converged": r.converged,
                     "masses": r.mass.as_dict(mtow, area),
                     "tip_deflection_m": r.tip_deflection_m,
@@ -132,40 +231,223 @@ def _design(args) -> int:
                     "alpha_rad": r.alpha_rad, "seconds": r.seconds,
                     "upper_skin_m": np.asarray(r.thicknesses.upper_skin).tolist(),
                     "front_spar_m": np.asarray(r.thicknesses.front_spar).tolist(),
-                } for r in md.case_results
+                } for c, r in zip(run, md.case_results)
             },
             "merged_analysis": {
                 r.name: {"tip_deflection_m": r.tip_deflection_m, "root_bending_moment_nm": r.root_bending_moment_nm,
                          "alpha_rad": r.alpha_rad} for r in md.refined_results
             },
             "refinement_passes": md.refinement_passes,
-            "timings_s": {"setup": t_setup, "sizing": md.seconds, "total": t_total,
-                          "first_case_incl_compile": md.case_results[0].seconds},
+            "timings_s": {"setup": d["t_setup"], "sizing": md.seconds, "total": t_design,
+                          "first_case_incl_compile": md.case_results[0].seconds,
+                          "per_case": {r.name: r.seconds for r in md.case_results}},
+            "plots": plot_files,
         }
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+        _write_json(args.json, out)
         print(f"  wrote {args.json}")
     return 0
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="jaxwing", description="jaxwing: static aeroelastic wingbox design")
+# ----------------------------------------------------------------------------- analyse
+
+
+def _parse_controls(ac, args) -> dict:
+    out = {}
+    if args.aileron_deg is not None:
+        ail = [c.name for c in ac.controls if c.antisymmetric]
+        if not ail:
+            raise JaxwingInputError("--aileron-deg: the aircraft has no antisymmetric control (aileron)")
+        out.update({n: args.aileron_deg for n in ail})
+    for item in args.control or []:
+        name, sep, val = item.partition("=")
+        if not sep:
+            raise JaxwingInputError(f"--control: expected NAME=DEG, got {item!r}")
+        try:
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise JaxwingInputError(f"--control {name.strip()}: {val!r} is not a number (deg)") from None
+    return out
+
+
+def _analyse(args) -> int:
+    import numpy as np
+
+    from jaxwing.aircraft import load_aircraft
+    from jaxwing.design.analysis import analyse, analysis_summary, flight_case, load_thicknesses
+    from jaxwing.design.build import build_design_model
+    from jaxwing.loads.atmosphere import ft_to_m
+
+    t0 = time.perf_counter()
+    ac = load_aircraft(args.aircraft)
+    if args.altitude_ft is not None:
+        if not math.isfinite(args.altitude_ft):
+            raise JaxwingInputError("--altitude-ft: must be finite")
+        h = float(ft_to_m(args.altitude_ft))
+    else:
+        h = args.altitude_m
+    case = flight_case(ac, altitude_m=h, mach=args.mach, eas_m_s=args.speed_eas, mass_kg=args.weight_kg,
+                       fuel_fraction=args.fuel, load_factor=args.load_factor, cl=args.cl,
+                       control_deflections_deg=_parse_controls(ac, args))
+    dm = build_design_model(ac)
+    ne = dm.n_elements
+    t_file = load_thicknesses(args.thicknesses, ne) if args.thicknesses else None  # fail before any solve
+    print(f"jaxwing analyse: {ac.name} ({ac.source})")
+    q = float(case.dynamic_pressure_pa)
+    print(f"  flight state: M {float(case.mach):.3f}, EAS {float(case.eas_m_s):.1f} m/s, "
+          f"TAS {float(case.tas_m_s):.1f} m/s, altitude {h:.0f} m ({h / 0.3048:.0f} ft), q {q:.0f} Pa")
+    lvl = " (level flight at the given C_L)" if args.cl is not None and args.weight_kg is None else ""
+    print(f"  mass {float(case.mass_kg):.0f} kg{lvl}, wing fuel {float(case.wing_fuel_mass_kg):.0f} kg, "
+          f"load factor {float(case.load_factor):.3f}"
+          + (f", target C_L {args.cl:g}" if args.cl is not None else ""))
+    defl = np.degrees(np.asarray(case.control_deflections_rad))
+    if np.any(defl != 0):
+        print("  controls: " + ", ".join(f"{c.name} {d:+.1f} deg" + (" (right; left opposite)" if c.antisymmetric
+                                                                         else "")
+                                         for c, d in zip(ac.controls, defl) if d != 0))
+    design = None
+    if t_file is not None:
+        t = t_file
+        print(f"  wingbox: {ne} elements from {args.thicknesses}")
+    else:
+        print("  wingbox: self-designed over the critical cases first")
+        say = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))  # noqa: E731
+        design = _run_design(ac, args, say)
+        t = design["md"].thicknesses
+        print(f"  self-design: wingbox {float(design['md'].mass.wingbox_kg):.0f} kg in "
+              f"{design['t_total']:.1f} s")
+    full = None
+    if not case.symmetric:
+        full = design["full"] if design is not None and design["full"] is not None else \
+            build_design_model(ac, full_span=True)
+    ta = time.perf_counter()
+    res = analyse(dm, t, case, full_model=full, divergence=not args.no_divergence)
+    t_an = time.perf_counter() - ta
+
+    deg = math.degrees
+    print()
+    print(f"  trimmed alpha {deg(float(res.alpha_rad)):.3f} deg, C_L {float(res.CL):.4f}, "
+          f"lift {float(res.lift_n) / 1e3:.1f} kN")
+    tw = np.degrees(np.asarray(res.twist_flight_rad)), np.degrees(np.asarray(res.twist_jig_rad))
+    print(f"  tip deflection {res.tip_deflection_m:.3f} m (z, flight - jig); tip twist {deg(res.tip_twist_rad):+.3f} "
+          f"deg elastic (jig {tw[1][-1]:+.3f}, flight {tw[0][-1]:+.3f} deg, nose up positive)")
+    u = np.asarray(res.utilisation)
+    e, w = np.unravel_index(np.argmax(u), u.shape)
+    walls = ("upper skin", "lower skin", "front spar", "rear spar")
+    print(f"  root bending moment {float(res.root_bending_moment_nm) / 1e6:.3f} MN m; largest stress utilisation "
+          f"{u.max():.3f} ({walls[w]}, element {e}; sigma/sigma_alw or tau/tau_alw)")
+    q_d = float(res.divergence_q_pa)
+    if math.isnan(q_d):
+        print("  divergence: not computed (--no-divergence)")
+    elif math.isinf(q_d):
+        print("  divergence: none at this Mach number (no positive real root of det(K - q Q) at the flight shape)")
+    else:
+        print(f"  divergence dynamic pressure {q_d:.0f} Pa at the flight shape ({q_d / q:.2f} x the flight q)")
+    print()
+    print(f"  {'eta':>6}{'z jig m':>10}{'z flight m':>12}{'dz m':>9}{'twist jig':>11}{'twist flt':>11}"
+          f"{'lift kN/m':>11}{'M2 kN m':>10}{'util':>7}")
+    eta_n = np.asarray(res.node_eta)
+    jig, fl = np.asarray(res.nodes_jig_m), np.asarray(res.nodes_flight_m)
+    st_eta = np.asarray(res.station_eta)
+    order = np.argsort(st_eta)
+    s_eta = np.asarray(res.strip_eta)
+    so = np.argsort(s_eta)
+    lift = np.asarray(res.lift_per_span_n_m)
+    m2 = np.max(np.abs(np.asarray(res.forces.M2)), axis=1)
+    ne_model = len(m2)
+    for i in np.nonzero(eta_n >= -1e-12)[0]:
+        x = eta_n[i]
+        el = min(i, ne_model - 1)  # the element outboard of node i (the last node: its own)
+        print(f"  {x:6.3f}{jig[i, 2]:10.3f}{fl[i, 2]:12.3f}{fl[i, 2] - jig[i, 2]:9.3f}"
+              f"{np.interp(x, st_eta[order], tw[1][order]):11.3f}{np.interp(x, st_eta[order], tw[0][order]):11.3f}"
+              f"{np.interp(x, s_eta[so], lift[so]) / 1e3:11.2f}{m2[el] / 1e3:10.1f}{u[el].max():7.3f}")
+    print("  (twist in deg; lift, M2 and utilisation interpolated / of the element outboard of the node)")
+    print(f"  timings: analysis {t_an:.1f} s (includes compilation when not designed first), "
+          f"total {time.perf_counter() - t0:.1f} s")
+
+    plot_files = []
+    if args.plots:
+        from jaxwing import plots
+
+        out = _plot_dir(args.plots)
+        model = dm if case.symmetric else full
+        plot_files = [str(p) for p in (
+            plots.plot_planform(model, out / "planform.png", f"{ac.name}: structural and aerodynamic mesh"),
+            plots.plot_lift_distribution([res], out / "lift_distribution.png", f"{ac.name}: spanwise lift"),
+            plots.plot_deflected_shape([res], out / "deflected_shape.png",
+                                       f"{ac.name}: jig and flight shape, M {float(case.mach):.2f}, "
+                                       f"n {float(case.load_factor):.2f}, {h:.0f} m"),
+        )]
+        if design is not None:
+            plot_files.append(str(plots.plot_thicknesses(dm, design["md"], out / "thicknesses.png",
+                                                         f"{ac.name}: self-designed wall thicknesses")))
+        plot_files.append(str(plots.plot_vn(ac, out / "vn_diagram.png", cases=[case])))
+        print(f"  wrote {len(plot_files)} plots to {args.plots}")
+    if args.json:
+        out = {"aircraft": ac.name, "source": ac.source,
+               "wingbox": args.thicknesses or "self-designed",
+               **analysis_summary(res),
+               "timings_s": {"analysis": t_an, "total": time.perf_counter() - t0},
+               "plots": plot_files}
+        _write_json(args.json, out)
+        print(f"  wrote {args.json}")
+    return 0
+
+
+# -------------------------------------------------------------------------------- main
+
+
+def _design_options(p) -> None:
+    p.add_argument("aircraft", nargs="?", default="a320_200",
+                   help="built-in aircraft name or path to a TOML definition (default a320_200)")
+    p.add_argument("--cases", metavar="NAMES", help="comma-separated critical case names to design for "
+                   "(default: the file's [critical_cases] include)")
+    p.add_argument("--refinement-passes", type=int, default=5, help="max refinement passes (default 5)")
+    p.add_argument("--symmetric-only", action="store_true",
+                   help="skip the roll case (it needs a second, full-span model and its compilation)")
+    p.add_argument("--t-min", type=float, default=0.5e-3, help="minimum gauge, m (default 0.5e-3, the seed's)")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON to FILE")
+    p.add_argument("--plots", metavar="DIR", help="write PNG plots to directory DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress line per design case")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="jaxwing", description="jaxwing: static aeroelastic wingbox design")
     sub = parser.add_subparsers(dest="command", required=True)
     d = sub.add_parser("design", help="design the wingbox of an aircraft (default: A320-200)")
-    d.add_argument("aircraft", nargs="?", default="a320_200",
-                   help="built-in aircraft name or path to a TOML definition (default a320_200)")
-    d.add_argument("--json", metavar="FILE", help="write the results as JSON to FILE")
-    d.add_argument("--cases", metavar="NAMES", help="comma-separated critical case names to run "
-                   "(default: the file's [critical_cases] include)")
-    d.add_argument("--refinement-passes", type=int, default=5, help="max refinement passes (default 5)")
-    d.add_argument("--symmetric-only", action="store_true",
-                   help="skip the roll case (it needs a second, full-span model and its compilation)")
-    d.add_argument("--t-min", type=float, default=0.5e-3, help="minimum gauge, m (default 0.5e-3, the seed's)")
-    args = parser.parse_args(argv)
+    _design_options(d)
+    a = sub.add_parser("analyse", help="analyse one steady flight state on a given or self-designed wingbox")
+    _design_options(a)
+    speed = a.add_mutually_exclusive_group(required=True)
+    speed.add_argument("--mach", type=float, help="Mach number")
+    speed.add_argument("--speed-eas", type=float, metavar="V", help="equivalent airspeed, m/s")
+    alt = a.add_mutually_exclusive_group(required=True)
+    alt.add_argument("--altitude-m", type=float, metavar="H", help="ISA altitude, m")
+    alt.add_argument("--altitude-ft", type=float, metavar="H", help="ISA altitude, ft")
+    lift = a.add_mutually_exclusive_group(required=True)
+    lift.add_argument("--load-factor", type=float, metavar="N", help="load factor n = L / (m g)")
+    lift.add_argument("--cl", type=float, help="lift coefficient to trim to (on the file's reference area)")
+    a.add_argument("--weight-kg", type=float, metavar="W",
+                   help="aircraft mass, kg (default MTOW; with --cl: level flight at that C_L)")
+    a.add_argument("--fuel", type=float, metavar="FRACTION",
+                   help="wing fuel as a fraction of the wing tank capacity (default min(capacity, mass - MZFW))")
+    a.add_argument("--aileron-deg", type=float, metavar="D",
+                   help="aileron deflection, deg, right side trailing edge down (the left opposite; full-span model)")
+    a.add_argument("--control", action="append", metavar="NAME=DEG", help="deflect control NAME by DEG (repeatable)")
+    a.add_argument("--thicknesses", metavar="FILE.json",
+                   help="element thicknesses, m (keys upper_skin_m, lower_skin_m, front_spar_m, rear_spar_m, "
+                        "root to tip; a `jaxwing design --json` file works); default: self-design first")
+    a.add_argument("--no-divergence", action="store_true", help="skip the divergence eigenproblem")
+    return parser
+
+
+def main(argv=None) -> int:
     try:
+        args = build_parser().parse_args(argv)
         if args.command == "design":
             return _design(args)
-    except JaxwingInputError as e:
+        if args.command == "analyse":
+            return _analyse(args)
+    except (JaxwingInputError, _UsageError) as e:
         print(f"jaxwing: error: {e}", file=sys.stderr)
         return 2
     return 0
