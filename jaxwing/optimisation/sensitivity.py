@@ -66,9 +66,9 @@ PARAMETER_NAMES = ("sigma_scale", "secondary_fraction", "q_factor")
 
 def interpolated_lift_slope(dm: DesignModel, aero=None, machs=None):
     """A differentiable dC_L/dalpha(Mach), 1/rad: `lift_slope_function`'s rigid-wing
-    values on a Mach grid (default 0.2 to 0.9 in steps of 0.025), interpolated
+    values on a Mach grid (default 0.2 to 0.9 in steps of 0.05), interpolated
     linearly (`jnp.interp`), so that the gust load factors can be traced."""
-    machs = np.arange(0.2, 0.9001, 0.025) if machs is None else np.asarray(machs, float)
+    machs = np.arange(0.2, 0.9001, 0.05) if machs is None else np.asarray(machs, float)
     vals = np.asarray(lift_slope_function(dm, aero)(machs))
     grid, table = jnp.asarray(machs), jnp.asarray(vals)
     return lambda mach: jnp.interp(mach, grid, table)

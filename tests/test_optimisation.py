@@ -1,0 +1,136 @@
+"""Wingbox optimisation: KS aggregation, constraints against the self-design, exact
+gradients, the augmented Lagrangian optimiser, infeasible problems.
+
+One small swept wing (the self-design tests' 6-element wing, 6 x 2 VLM panels) with two
+Mach 0.5 manoeuvre cases; one `WingboxProblem` shape (thicknesses + jig twist, KS per
+case), so the value-and-gradient program compiles once for the whole module.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from test_design import SMALL, _case
+
+from jaxwing.aircraft import loads_aircraft
+from jaxwing.design.build import build_design_model
+from jaxwing.design.mass import wing_mass
+from jaxwing.design.sizing import merged_design
+from jaxwing.optimisation import (
+    AugmentedLagrangian, initial_design, ks_bound, ks_max, lagrangian_value_and_grad, minimise, wingbox_problem,
+)
+from jaxwing.structures.section import SEED_T_MIN
+
+
+@pytest.fixture(scope="module")
+def wing():
+    ac = loads_aircraft(SMALL, "small.toml")
+    dm = build_design_model(ac)
+    cases = [_case("pullup", 2.5), _case("light_pullup", 2.0, mass=50000.0, fuel=0.0)]
+    return dm, cases
+
+
+@pytest.fixture(scope="module")
+def fully_stressed(wing):
+    dm, cases = wing
+    return merged_design(dm, cases, rtol=1e-6, refinement_passes=30)
+
+
+@pytest.fixture(scope="module")
+def problem(wing):
+    dm, cases = wing
+    return wingbox_problem(dm, cases, design_twist=True)
+
+
+def _phi(problem, z, lam, mu=1e-12):
+    return lagrangian_value_and_grad(problem, z, jnp.asarray(lam, float), jnp.asarray(mu))
+
+
+def test_ks_is_a_conservative_smooth_maximum():
+    g = jnp.array([-0.3, 0.01, 0.0, -1.0, 0.009])
+    for rho in (10.0, 200.0):
+        ks = float(ks_max(g, rho))
+        assert 0.01 <= ks <= 0.01 + ks_bound(5, rho)  # max <= KS <= max + ln(m)/rho
+    # all equal: the bound is reached exactly
+    assert float(ks_max(jnp.zeros(7), 50.0)) == pytest.approx(ks_bound(7, 50.0), rel=1e-12)
+    # gradient = softmax weights (sum 1), finite for huge rho (shifted by the max)
+    w = jax.grad(lambda g: ks_max(g, 1e4))(g)
+    assert float(jnp.sum(w)) == pytest.approx(1.0) and np.all(np.isfinite(np.asarray(w)))
+
+
+def test_stress_constraints_are_zero_in_the_load_sized_walls_of_the_fully_stressed_design(problem, fully_stressed):
+    # The seed's criteria as constraints must agree with the self-design's sizing rules:
+    # every wall the merged design did not leave at minimum gauge is at its allowable in
+    # its critical case (tolerance: the sizing loop's 1e-6 relative convergence).
+    x = initial_design(problem, fully_stressed.thicknesses)
+    _, _, ev = _phi(problem, problem.to_vector(x), [0.0, 0.0])
+    assert np.all(np.asarray(ev.status) == 0)
+    g = np.asarray(ev.g_stress).reshape(2, problem.n_elements, 16)
+    worst = g.max(axis=0)  # over cases, (e, 16)
+    t = fully_stressed.thicknesses
+    skin_free = np.asarray(t.upper_skin) > SEED_T_MIN * 1.0001
+    spar_free = np.asarray(t.front_spar) > SEED_T_MIN * 1.0001
+    assert skin_free.sum() >= 3 and spar_free.sum() >= 3
+    np.testing.assert_allclose(worst[skin_free, :8].max(axis=1), 0.0, atol=2e-5)
+    np.testing.assert_allclose(worst[spar_free, 8:].max(axis=1), 0.0, atol=2e-5)
+    assert np.all(worst <= 2e-5)
+    # the evaluated mass is the wing mass of the design
+    assert float(ev.mass_kg) == pytest.approx(float(wing_mass(problem.half, t).wing_kg), rel=1e-12)
+
+
+def test_gradients_of_objective_and_ks_constraints_match_central_differences(problem, fully_stressed):
+    # d/ds of phi(z + s v) along a random direction v, against a Richardson-extrapolated
+    # central difference (steps 2e-3 and 1e-3: truncation O(h^4); the Newton solves
+    # converge to 1e-9 of the scaled residual, giving ~1e-9 / h noise).
+    t = fully_stressed.thicknesses
+    x = initial_design(problem, type(t)(t.upper_skin * 1.05, t.lower_skin * 1.1, t.front_spar * 1.2, t.rear_spar))
+    z = problem.to_vector(x)
+    v = jax.random.normal(jax.random.PRNGKey(0), z.shape)
+    v = v / jnp.linalg.norm(v)
+    for lam in ([0.0, 0.0], [1.0, 0.0], [0.0, 1.0]):  # objective; + KS pullup; + KS light_pullup
+        _, grad, _ = _phi(problem, z, lam)
+        exact = float(jnp.dot(grad, v))
+        f = lambda s: float(_phi(problem, z + s * v, lam)[0])  # noqa: E731
+        d1 = (f(2e-3) - f(-2e-3)) / 4e-3
+        d2 = (f(1e-3) - f(-1e-3)) / 2e-3
+        fd = (4 * d2 - d1) / 3
+        assert abs(exact - fd) <= 1e-6 * abs(fd), (lam, exact, fd)
+
+
+@pytest.fixture(scope="module")
+def optimised(problem, fully_stressed):
+    x0 = initial_design(problem, fully_stressed.thicknesses)
+    lines = []
+    res = minimise(problem, x0, AugmentedLagrangian(max_outer=8, max_inner=20), progress=lines.append)
+    return res, lines
+
+
+def test_optimiser_is_no_heavier_than_the_fully_stressed_design_and_feasible(optimised, fully_stressed):
+    res, lines = optimised
+    assert res.feasible and res.status == "converged", res.message
+    # KS <= tol bounds every element constraint: max element utilisation <= 1 + 1e-3
+    assert res.max_violation <= 1e-3
+    assert float(np.max(res.evaluation.g_stress)) <= 1e-3
+    assert np.all(res.evaluation.status == 0)
+    assert float(res.evaluation.mass_kg) <= float(fully_stressed.mass.wing_kg)
+    # every wall within its bounds (minimum gauge)
+    t = res.x.thicknesses
+    assert min(float(jnp.min(getattr(t, w))) for w in ("upper_skin", "lower_skin", "front_spar", "rear_spar")) >= SEED_T_MIN
+    # one progress line per outer iteration, a history record each
+    assert len(lines) == len(res.history) >= 2
+    assert "mass" in lines[0] and "max violation" in lines[0]
+    assert "feasible" in res.feasibility_report()
+
+
+def test_infeasible_problem_is_reported_and_no_design_claimed(problem, fully_stressed):
+    # An allowable 1/200 of the real one: no wall up to its upper bound (10 % of the
+    # box) can carry the loads.
+    weak = jax.tree_util.tree_map(lambda a: a, problem)
+    import equinox as eqx
+    weak = eqx.tree_at(lambda p: p.half.material.sigma_yield, weak, problem.half.material.sigma_yield / 200.0)
+    x0 = initial_design(weak, fully_stressed.thicknesses)
+    res = minimise(weak, x0, AugmentedLagrangian(max_outer=8, max_inner=8, mu_max=1e3), progress=None)
+    assert res.status == "infeasible" and not res.feasible
+    assert "cannot be met" in res.message and "no feasible design" in res.message
+    assert res.last_feasible is None
+    assert res.max_violation > 1.0
