@@ -341,7 +341,7 @@ def _analyse(args) -> int:
     elif math.isinf(q_d):
         print("  divergence: none at this Mach number (no positive real root of det(K - q Q) at the flight shape)")
     else:
-        print(f"  divergence dynamic pressure {q_d:.0f} Pa at the flight shape ({q_d / q:.2f} x the flight q)")
+        print(f"  divergence dynamic pressure {q_d:.4g} Pa at the flight shape ({q_d / q:.4g} x the flight q)")
     print()
     print(f"  {'eta':>6}{'z jig m':>10}{'z flight m':>12}{'dz m':>9}{'twist jig':>11}{'twist flt':>11}"
           f"{'lift kN/m':>11}{'M2 kN m':>10}{'util':>7}")
@@ -380,7 +380,9 @@ def _analyse(args) -> int:
         if design is not None:
             plot_files.append(str(plots.plot_thicknesses(dm, design["md"], out / "thicknesses.png",
                                                          f"{ac.name}: self-designed wall thicknesses")))
-        plot_files.append(str(plots.plot_vn(ac, out / "vn_diagram.png", cases=[case])))
+        # gust lines need the lift slope: the design computed it, else they are left out
+        plot_files.append(str(plots.plot_vn(ac, out / "vn_diagram.png", cases=[case],
+                                            lift_slope_per_rad=design["slope"] if design else None)))
         print(f"  wrote {len(plot_files)} plots to {args.plots}")
     if args.json:
         out = {"aircraft": ac.name, "source": ac.source,

@@ -66,7 +66,7 @@ def plot_planform(dm, path, title: str = "") -> Path:
     ax.set_xlabel("y, m")
     ax.set_ylabel("x (aft), m")
     ax.set_title(title or f"planform: {dm.n_elements} beam elements")
-    ax.legend(loc="lower left", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
     return _save(fig, path)
 
 

@@ -58,7 +58,7 @@ def test_analyse_prints_the_flight_shape_and_writes_json_and_plots(files, capsys
     assert r["flight_state"]["mass_kg"] == 55000.0 and r["wingbox"] == str(t)
     # a swept-back wing: bending washes the tip out
     assert r["tip_deflection_m"] > 0 and r["tip_twist_rad"] < 0
-    assert r["divergence_dynamic_pressure_pa"] == 54321.0 and "divergence dynamic pressure 54321 Pa" in text
+    assert r["divergence_dynamic_pressure_pa"] == 54321.0 and "divergence dynamic pressure 5.432e+04 Pa" in text
     assert seen == [(pytest.approx(0.5), pytest.approx(r["tip_deflection_m"], rel=1e-9))]
     names = {p.split("/")[-1] for p in r["plots"]}
     assert names == {"planform.png", "lift_distribution.png", "deflected_shape.png", "vn_diagram.png"}
@@ -170,6 +170,11 @@ def test_design_progress_quiet_json_and_plots(files, fake_design, capsys):
 
 def test_analyse_without_thicknesses_designs_first(files, fake_design, capsys):
     d, wing, t = files
-    assert main(["analyse", str(wing), *FLIGHT, "--load-factor", "1", "--no-divergence", "--quiet"]) == 0
+    plots = d / "plots_ad"
+    assert main(["analyse", str(wing), *FLIGHT, "--load-factor", "1", "--no-divergence", "--quiet",
+                 "--plots", str(plots)]) == 0
     text = capsys.readouterr().out
     assert fake_design == [["pullup"]] and "self-designed" in text and "tip deflection" in text
+    # with a design: its thickness plot too, and the v-n diagram with the gust lines
+    assert {p.name for p in plots.iterdir()} == {"planform.png", "lift_distribution.png", "deflected_shape.png",
+                                                 "thicknesses.png", "vn_diagram.png"}
