@@ -72,9 +72,9 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         ac = load_aircraft(args.aircraft)
         half = build_design_model(ac)
-        sm0 = SizingMap(ac, half)
-        full = build_design_model(ac, full_span=True) if any(n == "roll" for n in sm0.case_names) else None
-        sm = SizingMap(ac, half, full, slope=sm0.slope) if full is not None else sm0
+        # the full-span model for an antisymmetric (roll) case; unused otherwise
+        full = build_design_model(ac, full_span=True) if any(c.antisymmetric for c in ac.controls) else None
+        sm = SizingMap(ac, half, full)
         ne = half.n_elements
         t_star, it, ch = sm.fixed_point(jnp.full((4, ne), 0.01))
         t_fp = time.perf_counter() - t0

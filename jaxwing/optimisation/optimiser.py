@@ -53,7 +53,11 @@ def lagrangian_value_and_grad(problem: WingboxProblem, z, lam, mu):
         ev = problem.evaluate(problem.from_vector(z))
         f = ev.mass_kg / problem.mass_ref_kg
         g = ev.constraints
-        pen = jnp.sum(0.5 * mu * jnp.maximum(0.0, g + lam / mu) ** 2 - lam**2 / (2.0 * mu))
+        # the PHR term written without cancellation: lam g + mu g^2 / 2 where
+        # g >= -lam / mu, else its constant minimum -lam^2 / (2 mu)
+        active = g * mu >= -lam
+        g_a = jnp.where(active, g, 0.0)
+        pen = jnp.sum(jnp.where(active, lam * g_a + 0.5 * mu * g_a**2, -(lam**2) / (2.0 * mu)))
         return f + pen, ev
 
     (val, ev), grad = jax.value_and_grad(phi, has_aux=True)(z)
