@@ -178,3 +178,21 @@ def test_analyse_without_thicknesses_designs_first(files, fake_design, capsys):
     # with a design: its thickness plot too, and the v-n diagram with the gust lines
     assert {p.name for p in plots.iterdir()} == {"planform.png", "lift_distribution.png", "deflected_shape.png",
                                                  "thicknesses.png", "vn_diagram.png"}
+
+
+def test_an_untrimmable_state_is_a_user_error_naming_it(files, capsys, monkeypatch):
+    # The equilibrium's own failure report (`analyse_case`: not converged, the residual)
+    # reaches the user as one line, exit 2, no JSON.
+    from jaxwing._checks import JaxwingInputError
+    from jaxwing.design import analysis
+
+    def no_trim(dm, case, t, aero=None, **kw):
+        raise JaxwingInputError(f"load case {case.name!r}: the trimmed aeroelastic equilibrium did not converge")
+
+    monkeypatch.setattr(analysis, "analyse_case", no_trim)
+    d, wing, t = files
+    out = d / "untrimmed.json"
+    assert main(["analyse", str(wing), *FLIGHT, "--cl", "1.9", "--thicknesses", str(t), "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "'flight'" in err and "did not converge" in err and err.count("\n") == 1
+    assert not out.exists()
