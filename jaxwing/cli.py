@@ -341,7 +341,9 @@ def _analyse(args) -> int:
     elif math.isinf(q_d):
         print("  divergence: none at this Mach number (no positive real root of det(K - q Q) at the flight shape)")
     else:
-        print(f"  divergence dynamic pressure {q_d:.4g} Pa at the flight shape ({q_d / q:.4g} x the flight q)")
+        q_dive = float(ac.speeds.design_speeds().design_dynamic_pressure)
+        print(f"  divergence dynamic pressure {q_d:.4g} Pa at the flight shape ({q_d / q:.4g} x the flight q, "
+              f"{q_d / q_dive:.4g} x the design dive q {q_dive:.0f} Pa)")
     print()
     print(f"  {'eta':>6}{'z jig m':>10}{'z flight m':>12}{'dz m':>9}{'twist jig':>11}{'twist flt':>11}"
           f"{'lift kN/m':>11}{'M2 kN m':>10}{'util':>7}")
