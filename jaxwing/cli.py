@@ -444,9 +444,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _enable_compilation_cache() -> None:
+    """Keep XLA's compiled solves on disk between runs: a design is a few seconds of
+    computation behind tens of seconds of compilation, and the compiled code only
+    depends on the mesh sizes, so a second `jaxwing design` of the same aircraft (or of
+    another with the same mesh) skips most of it. The directory is `$JAXWING_CACHE_DIR`
+    (empty: no cache), else `~/.cache/jaxwing/xla`; a cache the caller already set (the
+    test suite does) is left alone. Entries are keyed by the program, the jax version
+    and the flags, so a stale one is never used."""
+    import jax
+
+    if jax.config.jax_compilation_cache_dir:
+        return
+    path = os.environ.get("JAXWING_CACHE_DIR", os.path.join(Path.home(), ".cache", "jaxwing", "xla"))
+    if path:
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        _enable_compilation_cache()
         if args.command == "design":
             return _design(args)
         if args.command == "analyse":
