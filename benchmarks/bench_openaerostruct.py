@@ -17,9 +17,11 @@ The wing (OAS's own aerostructural tube problem, on its `rect` mesh):
     failure, thickness_intersects (t - r), L_equals_W.
 jaxwing reads OAS's own jig mesh, node line, radii and element thicknesses, so both
 codes see the same mesh points and the same sections. It solves the coupled system by
-Newton with the linear beam (OAS's beam is linear), the VLM re-assembled on the
-deformed mesh (as OAS), and gets all total derivatives by one implicit adjoint per
-output (`jax.jacrev` through `solve_aeroelastic`).
+the staggered (Gauss-Seidel) loop as OAS does, with the linear beam (OAS's beam is
+linear) and the VLM re-assembled on the deformed mesh (as OAS); `--solvers` adds the
+coupled Newton and the frozen-influence VLM. All total derivatives come from the
+implicit function theorem at the solution (`jax.jacrev` through `solve_aeroelastic`:
+the coupled Jacobian formed and factorised once, one transposed solve per output).
 
 Printed side by side: CL, CDi, tip deflection, structural mass, fuel burn, failure;
 the rigid VLM CL and CDi on the identical mesh; the median time of one aerostructural
@@ -46,9 +48,11 @@ Modelling differences that explain differing numbers:
       reverse mode.
     * OAS iterates the coupling with Aitken-accelerated Gauss-Seidel (atol 1e-7) and
       computes total derivatives with a direct linear solve of the assembled coupled
-      Jacobian; jaxwing converges Newton to a scaled residual of 1e-9.
+      Jacobian; jaxwing converges its loop to a scaled residual of 1e-9, and forms its
+      coupled Jacobian for the implicit derivatives by forward-mode AD over every
+      structural DOF (186 here): that, not the solve, is most of its derivative time.
 
-Usage: python benchmarks/bench_openaerostruct.py [--reps R] [--num-y 61] [--quick]
+Usage: python benchmarks/bench_openaerostruct.py [--reps R] [--num-y 61] [--solvers staggered newton-frozen ...]
 """
 
 from __future__ import annotations
@@ -69,7 +73,7 @@ from timing import Timing, print_table, time_call  # noqa: E402
 import jaxwing  # noqa: E402,F401  (float64)
 from jaxwing.aerodynamics.interface import Reference, SurfaceMesh, flight_state  # noqa: E402
 from jaxwing.aerodynamics.vlm import VortexLattice  # noqa: E402
-from jaxwing.coupling.equilibrium import AeroelasticModel, CoupledNewton, solve_aeroelastic  # noqa: E402
+from jaxwing.coupling.equilibrium import AeroelasticModel, CoupledNewton, Staggered, solve_aeroelastic  # noqa: E402
 from jaxwing.coupling.transfer import MeshBeamMap  # noqa: E402
 from jaxwing.structures.loads import Loads  # noqa: E402
 from jaxwing.structures.model import beam_model, structural_mass  # noqa: E402
@@ -81,6 +85,16 @@ WING = dict(span=30.0, root_chord=3.0, num_x=3, t_over_c=0.15, thickness_cp=(0.0
 FLIGHT = dict(v=248.136, rho=0.38, alpha_deg=5.0, mach=0.84, CT=G0 * 17.0e-6, R=11.165e6, W0=0.4 * 3e5,
               a=295.4, re=1.0e6)
 KS_RHO = 100.0
+#: jaxwing solvers to compare with (linear beam as OAS). "staggered": Gauss-Seidel like
+#: OAS's (aerodynamics, then the structure), VLM re-assembled on the deformed mesh as in
+#: OAS; "newton": the default coupled Newton (its Jacobian has the aerodynamic stiffness
+#: by forward-mode AD over every structural DOF); "*-frozen": influence frozen on the jig.
+SOLVERS = {
+    "staggered": Staggered(nonlinear=False, frozen_influence=False),
+    "staggered-frozen": Staggered(nonlinear=False, frozen_influence=True),
+    "newton": CoupledNewton(nonlinear=False, frozen_influence=False),
+    "newton-frozen": CoupledNewton(nonlinear=False, frozen_influence=True),
+}
 
 
 # ----------------------------------------------------------------------------------
@@ -224,7 +238,7 @@ class JaxwingTube:
     """The OAS tube wing in jaxwing: `analysis(theta)` and `functionals(theta)` of
     theta = (twist per mesh station (rad), thickness per element (m), alpha (rad))."""
 
-    def __init__(self, oas_mesh, radius_tip_to_root, frozen_influence=False):
+    def __init__(self, oas_mesh, radius_tip_to_root, solver=None):
         self.mesh = jaxwing_mesh(oas_mesh)
         V = np.asarray(self.mesh.vertices)
         nodes = (1 - WING["fem_origin"]) * V[0] + WING["fem_origin"] * V[-1]
@@ -237,7 +251,7 @@ class JaxwingTube:
         self.ref = Reference(jnp.asarray(area), jnp.asarray(WING["root_chord"]), jnp.asarray(WING["span"]),
                              jnp.zeros(3))
         self.aero = VortexLattice()
-        self.solver = CoupledNewton(nonlinear=False, frozen_influence=frozen_influence)
+        self.solver = solver or SOLVERS["staggered"]
 
     def model(self, twist, thickness):
         S = beam_model(self.nodes, tube_section(self.radius, thickness), (0.0, 0.0, 1.0), clamped=(0,))
@@ -310,8 +324,9 @@ def _time_host(name, fn, reps):
                   "")
 
 
-def compare(num_y: int = 61, reps: int = 5):
-    """(rows, side-by-side dict) for the OAS tube wing at num_y."""
+def compare(num_y: int = 61, reps: int = 5, solvers=("staggered",)):
+    """(rows, side-by-side dict) for the OAS tube wing at num_y; jaxwing timed with
+    each of `solvers` (keys of SOLVERS), the side by side from the first."""
     warnings.simplefilter("ignore")
     import openaerostruct  # noqa: F401  (ModuleNotFoundError when the extra is absent)
 
@@ -325,18 +340,21 @@ def compare(num_y: int = 61, reps: int = 5):
     t_oas_a = _time_host("OAS aerostructural analysis (run_model)", prob.run_model, reps)
     t_oas_d = _time_host("OAS total derivatives (compute_totals)", prob.compute_totals, reps)
 
-    wing = JaxwingTube(jig, radius)
-    theta = (jnp.zeros(wing.mesh.shape[1] + 1), jnp.asarray(thick[::-1]), jnp.deg2rad(FLIGHT["alpha_deg"]))
-    fun = jax.jit(wing.functionals)
-    kw = dict(repeats=reps, group="openaerostruct", size=size)
-    t_jw_a, jw = time_call("jaxwing aerostructural analysis (solve + functionals)", fun, theta, **kw)
-    t_jw_d, _ = time_call("jaxwing value + total derivatives (jacrev, implicit)", _totals(wing), theta, **kw)
     for t in (t_oas_a, t_oas_d):
         t.size = size
-    speed = (t_oas_a.median_s + t_oas_d.median_s) / (t_jw_a.median_s + t_jw_d.median_s)
-    t_jw_d.notes["speed-up (analysis + totals) vs OAS"] = round(speed, 1)
-    t_jw_a.notes["speed-up vs OAS analysis"] = round(t_oas_a.median_s / t_jw_a.median_s, 1)
-    t_jw_d.notes["speed-up vs OAS totals"] = round(t_oas_d.median_s / t_jw_d.median_s, 1)
+    rows, jw = [t_oas_a, t_oas_d], None
+    kw = dict(repeats=reps, group="openaerostruct", size=size)
+    for key in solvers:
+        wing = JaxwingTube(jig, radius, SOLVERS[key])
+        theta = (jnp.zeros(wing.mesh.shape[1] + 1), jnp.asarray(thick[::-1]), jnp.deg2rad(FLIGHT["alpha_deg"]))
+        t_jw_a, out = time_call(f"jaxwing analysis ({key})", jax.jit(wing.functionals), theta, **kw)
+        t_jw_d, _ = time_call(f"jaxwing value + total derivatives ({key})", _totals(wing), theta, **kw)
+        jw = out if jw is None else jw
+        speed = (t_oas_a.median_s + t_oas_d.median_s) / (t_jw_a.median_s + t_jw_d.median_s)
+        t_jw_d.notes["speed-up (analysis + totals) vs OAS"] = round(speed, 2)
+        t_jw_a.notes["speed-up vs OAS analysis"] = round(t_oas_a.median_s / t_jw_a.median_s, 2)
+        t_jw_d.notes["speed-up vs OAS totals"] = round(t_oas_d.median_s / t_jw_d.median_s, 2)
+        rows += [t_jw_a, t_jw_d]
 
     cl_oas, cdi_oas, rigid_mesh = oas_rigid(num_y)
     rig = VortexLattice()((jaxwing_mesh(rigid_mesh),), flight_state(FLIGHT["v"], FLIGHT["rho"],
@@ -344,7 +362,7 @@ def compare(num_y: int = 61, reps: int = 5):
     side = {k: (oas[k], float(jw[k])) for k in oas if k in jw}
     side["rigid CL"] = (cl_oas, float(rig.CL))
     side["rigid CDi"] = (cdi_oas, float(rig.CD_induced))
-    return [t_oas_a, t_oas_d, t_jw_a, t_jw_d], side
+    return rows, side
 
 
 def print_side_by_side(side: dict) -> None:
@@ -357,7 +375,7 @@ def print_side_by_side(side: dict) -> None:
 def run(quick: bool = False) -> list:
     """Rows of the summary (group "openaerostruct"); raises ModuleNotFoundError
     without openaerostruct (run_all prints the skip)."""
-    rows, side = compare(61, 3 if quick else 5)
+    rows, side = compare(61, 3 if quick else 5, ("staggered",) if quick else ("staggered", "newton-frozen"))
     print_side_by_side(side)
     rows[-1].notes.update({f"{k} OAS/jaxwing": f"{a:.4g}/{b:.4g}" for k, (a, b) in side.items()
                            if k in ("CL", "tip deflection m", "rigid CL")})
@@ -368,13 +386,14 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--num-y", type=int, default=61)
     p.add_argument("--reps", type=int, default=5)
+    p.add_argument("--solvers", nargs="+", default=["staggered", "newton-frozen"], choices=sorted(SOLVERS))
     a = p.parse_args(argv)
     try:
         import openaerostruct  # noqa: F401
     except ModuleNotFoundError:
         print("bench_openaerostruct: skipped, openaerostruct is not installed (pip install openaerostruct)")
         return
-    rows, side = compare(a.num_y, a.reps)
+    rows, side = compare(a.num_y, a.reps, a.solvers)
     print_side_by_side(side)
     print_table(f"jaxwing and OpenAeroStruct, tube wing, num_y {a.num_y}", rows,
                 {f"{r.name}: {k}": v for r in rows for k, v in r.notes.items()})
