@@ -87,7 +87,7 @@ class AugmentedLagrangian:
 class OuterRecord:
     iteration: int
     objective_kg: float
-    max_violation: np.ndarray  # (n_constraints,) max(0, g_i)
+    max_violation: np.ndarray  # max(0, g) per case, then per extra limit (`violation_summary`)
     mu: float
     inner_steps: int
     evaluations: int
@@ -112,6 +112,7 @@ class OptimisationResult:
     seconds: float = 0.0
     constraint_names: tuple = ()
     case_names: tuple = ()
+    summary_names: tuple = ()
 
     def feasibility_report(self) -> str:
         ev = self.evaluation
@@ -122,7 +123,8 @@ class OptimisationResult:
             lines.append(f"    {n:<16} max element stress utilisation {1 + gmax[i]:.4f}, KS {float(ev.ks[i]):+.2e}, "
                          f"alpha {np.degrees(float(ev.alpha_rad[i])):6.2f} deg, tip {float(ev.tip_deflection_m[i]):7.3f} m, "
                          f"equilibrium {'ok' if int(ev.status[i]) == 0 else 'FAILED'}")
-        for n, g in zip(self.constraint_names[len(self.case_names):], np.asarray(ev.constraints)[len(self.case_names):]):
+        n_extra = len(self.summary_names) - len(self.case_names)
+        for n, g in zip(self.summary_names[len(self.case_names):], np.asarray(ev.constraints)[len(ev.constraints) - n_extra:]):
             lines.append(f"    {n:<32} g = {float(g):+.2e}")
         return "\n".join(lines)
 
@@ -194,9 +196,10 @@ def minimise(problem: WingboxProblem, x0: DesignVariables, settings: AugmentedLa
         g = np.asarray(ev.constraints)
         viol = np.maximum(g, 0.0)
         obj = float(ev.mass_kg)
-        history.append(OuterRecord(k, obj, viol, mu, inner, n_eval, time.perf_counter() - start))
+        summary = problem.violation_summary(g)
+        history.append(OuterRecord(k, obj, summary, mu, inner, n_eval, time.perf_counter() - start))
         say(f"  outer {k:2d}: mass {obj:10.1f} kg   max violation {viol.max():.2e}  "
-            f"[{' '.join(f'{v:.1e}' for v in viol)}]  mu {mu:.1e}  inner {inner:2d}  evals {n_eval:4d}  "
+            f"[{' '.join(f'{v:.1e}' for v in summary)}]  mu {mu:.1e}  inner {inner:2d}  evals {n_eval:4d}  "
             f"{time.perf_counter() - start:6.1f} s")
         ev_z = (z, ev)
         feasible = viol.max() <= s.feasibility_tol
@@ -232,4 +235,5 @@ def minimise(problem: WingboxProblem, x0: DesignVariables, settings: AugmentedLa
         message += "; no feasible design was found (the returned design violates the constraints)"
     last = problem.from_vector(best[1]) if best is not None else None
     return OptimisationResult(problem.from_vector(z_fin), _host(ev_fin), feasible, viol_fin, status, message, history,
-                              last, n_eval, time.perf_counter() - start, problem.constraint_names, problem.case_names)
+                              last, n_eval, time.perf_counter() - start, problem.constraint_names, problem.case_names,
+                              problem.summary_names)

@@ -197,6 +197,24 @@ class WingboxProblem(eqx.Module):
             names += (f"cruise C_Di (+{100 * float(self.cdi_allowance):.1f} %)",)
         return names
 
+    @property
+    def summary_names(self) -> tuple:
+        """Names of `violation_summary`'s entries: one per case, then the extra limits."""
+        return tuple(self.case_names) + self.constraint_names[self._n_stress():]
+
+    def _n_stress(self) -> int:
+        if self.aggregate == "ks":
+            return self.n_cases
+        return self.n_cases * self.n_elements * 16 * (2 if self.roll is not None else 1)
+
+    def violation_summary(self, g) -> np.ndarray:
+        """max(0, g) per case (its stress constraints), then per extra limit: a short
+        form of a constraint vector `g` for progress lines and histories."""
+        g = np.maximum(np.asarray(g), 0.0)
+        ns = self._n_stress()
+        per_case = g[:ns].reshape(self.n_cases, -1).max(axis=1)
+        return np.concatenate([per_case, g[ns:]])
+
     # ---------------------------------------------------------------- variables
     def to_vector(self, x: DesignVariables) -> Float[Array, " v"]:
         """Flat optimiser vector z of a design (inverse of `from_vector`); thicknesses

@@ -109,7 +109,7 @@ def write_plots(directory, problem: WingboxProblem, x0: DesignVariables, ev0: Ev
     ax[0].set_xlabel("outer iteration")
     ax[0].set_ylabel("objective mass, kg")
     viol = np.array([h.max_violation for h in result.history])
-    names = result.constraint_names
+    names = result.summary_names
     if viol.shape[1] <= 12:
         for j in range(viol.shape[1]):
             ax[1].semilogy(it, np.maximum(viol[:, j], 1e-12), "o-", label=names[j])
