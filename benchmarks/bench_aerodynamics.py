@@ -65,9 +65,10 @@ def _reference_and_flight(mesh):
     return ref, flight_state(200.0, 0.4, alpha=np.deg2rad(3.0), mach=0.6)
 
 
-def run_size(n, reps, method, mesh=None) -> list:
+def run_size(n, reps, method, mesh=None, gradient=True) -> list:
     """Solve (CL) and gradient (of the sum of squared strip lifts w.r.t. all vertices)
-    of the lattice with about n panels, or of `mesh` when given: two `Timing` rows."""
+    of the lattice with about n panels, or of `mesh` when given: two `Timing` rows
+    (one without `gradient`)."""
     mesh = mesh if mesh is not None else half_wing(*LATTICES[n])
     nc, ns = mesh.shape
     ref, flight = _reference_and_flight(mesh)
@@ -82,10 +83,13 @@ def run_size(n, reps, method, mesh=None) -> list:
     N = nc * ns
     kw = dict(repeats=reps, group="vlm", size=f"{N} panels ({nc} x {ns})")
     tf, _ = time_call(f"VLM solve, {N} panels", jax.jit(lambda v: solve(v).CL), mesh.vertices, **kw)
+    tf.notes["AIC MiB"] = round(N * N * 8 / 2**20, 1)
+    if not gradient:
+        print(tf.row(), flush=True)
+        return [tf]
     tg, _ = time_call(f"VLM gradient (strip lifts w.r.t. vertices), {N} panels", jax.jit(jax.grad(functional)),
                       mesh.vertices, **kw)
     tg.notes["gradient/forward"] = ratio(tg, tf)
-    tf.notes["AIC MiB"] = round(N * N * 8 / 2**20, 1)
     print(f"{N:6d} panels ({nc:2d} x {ns:3d}) | compile solve {tf.compile_s:6.2f} s, gradient {tg.compile_s:6.2f} s | "
           f"solve {tf.median_s * 1e3:8.1f} ms | gradient {tg.median_s * 1e3:8.1f} ms (x{tg.median_s / tf.median_s:4.1f}) | "
           f"solve + gradient {1e3 * (tf.median_s + tg.median_s):8.1f} ms (min {1e3 * (tf.min_s + tg.min_s):8.1f}) | "
@@ -94,9 +98,9 @@ def run_size(n, reps, method, mesh=None) -> list:
 
 
 def run(quick: bool = False) -> list:
-    """The VLM rows of the summary: 100 and 1000 panels (quick: 100 and 500, 3 repetitions)."""
+    """The VLM rows of the summary: 100 and 1000 panels (quick: 500, 3 repetitions)."""
     method = VortexLattice()
-    return [t for n in ((100, 500) if quick else (100, 1000)) for t in run_size(n, 3 if quick else 5, method)]
+    return [t for n in ((500,) if quick else (100, 1000)) for t in run_size(n, 3 if quick else 5, method)]
 
 
 def run_frozen(n, reps, method, n_dirs=250, full_dirs=25):

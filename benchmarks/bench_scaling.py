@@ -43,7 +43,7 @@ def lattice(n_panels: int) -> tuple[int, int]:
     return nc, n_panels // nc
 
 
-def beam_series(sizes, reps) -> list:
+def beam_series(sizes, reps, gradients=True) -> list:
     rows = {"linear beam solve": [], "nonlinear beam solve": [], "nonlinear beam gradient": []}
     for n in sizes:
         model, loads = cantilever(n)
@@ -52,21 +52,23 @@ def beam_series(sizes, reps) -> list:
             return solve(eqx.tree_at(lambda m: m.section.EI_flap, model, EI), loads).displacements[n, 2]
 
         EI0 = model.section.EI_flap
-        for name, f in (("linear beam solve", jax.jit(lambda EI: tip(EI, linear_solve))),
-                        ("nonlinear beam solve", jax.jit(lambda EI: tip(EI, nonlinear_solve))),
-                        ("nonlinear beam gradient", jax.jit(jax.grad(lambda EI: tip(EI, nonlinear_solve))))):
+        cases = [("linear beam solve", jax.jit(lambda EI: tip(EI, linear_solve))),
+                 ("nonlinear beam solve", jax.jit(lambda EI: tip(EI, nonlinear_solve)))]
+        if gradients:
+            cases.append(("nonlinear beam gradient", jax.jit(jax.grad(lambda EI: tip(EI, nonlinear_solve)))))
+        for name, f in cases:
             t, _ = time_call(f"{name}, {n} elements", f, EI0, repeats=reps, group="scaling", size=f"{n} elements")
             rows[name].append((n, t))
             print(t.row(), flush=True)
     return _with_exponents(rows)
 
 
-def vlm_series(sizes, reps) -> list:
+def vlm_series(sizes, reps, gradients=True) -> list:
     method = VortexLattice()
     rows = {"VLM solve": [], "VLM gradient": []}
     for n in sizes:
-        tf, tg = run_size(None, reps, method, mesh=half_wing(*lattice(n)))
-        for key, t in (("VLM solve", tf), ("VLM gradient", tg)):
+        got = run_size(None, reps, method, mesh=half_wing(*lattice(n)), gradient=gradients)
+        for key, t in zip(("VLM solve", "VLM gradient"), got):
             t.group = "scaling"
             rows[key].append((n, t))
     return _with_exponents(rows)
@@ -86,10 +88,12 @@ def _with_exponents(rows: dict) -> list:
 
 
 def run(quick: bool = False, beam=None, panels=None, reps=None) -> list:
-    """Both series (group "scaling"); quick: 16/64/256 elements, 100/400/1000 panels."""
+    """Both series (group "scaling"); quick: 16/64/256 elements, 100/400/1000 panels,
+    solves only (the gradients compile as long again; `bench_structures` and
+    `bench_aerodynamics` time them at one size)."""
     reps = reps or (3 if quick else 5)
-    return (beam_series(beam or (QUICK_BEAM if quick else BEAM), reps)
-            + vlm_series(panels or (QUICK_PANELS if quick else PANELS), reps))
+    return (beam_series(beam or (QUICK_BEAM if quick else BEAM), reps, gradients=not quick)
+            + vlm_series(panels or (QUICK_PANELS if quick else PANELS), reps, gradients=not quick))
 
 
 def main(argv=None):

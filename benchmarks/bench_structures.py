@@ -38,8 +38,8 @@ def cantilever(n, L=30.0, EI=2e7):
 
 def run(quick: bool = False, sizes=None, reps=None) -> list:
     """Timings of the linear and nonlinear solves and of the nonlinear gradient
-    (`Timing` rows, group "structures"); `quick`: 16 and 64 elements, 3 repetitions."""
-    sizes = sizes or ([16, 64] if quick else [16, 64, 256])
+    (`Timing` rows, group "structures"); `quick`: 64 elements, 3 repetitions."""
+    sizes = sizes or ([64] if quick else [16, 64, 256])
     reps = reps or (3 if quick else 5)
     timings = []
     for n in sizes:
