@@ -18,9 +18,16 @@ Scope:
       symmetric load cases. Antisymmetric cases (roll) run on the full-span model
       (`full_span=True`: left tip to right tip, clamped at the centre node); the
       sized design stays symmetric (`fold_half`).
-    * material: the file's allowables are used as they are (`allowable_stress_pa`,
-      `allowable_shear_pa`, which the files say include the factor of safety), i.e.
-      a `Material` with sigma_yield = allowable and safety_factor = 1.
+    * material: the file's allowables at limit load (`allowable_stress_pa`,
+      `allowable_shear_pa`, the factor of safety included), i.e. a `Material` with
+      sigma_yield = allowable and safety_factor = 1. The built-in fleet gives the
+      seed's 250 MPa as the tensile *yield* with FoS 1.5 (seed eq. 9 and 2.5: limit
+      loads against yield / 1.5, "equivalent to a layout for the ultimate load with the
+      yield tensile strength"; the successor dAEDalusNXT multiplies the loads by its
+      safety_factor 1.5 against 250 MPa), so sigma_alw = 166.7 MPa, and the shear
+      allowable by eq. 10, 0.55 yield / FoS = 91.7 MPa. Read as the allowable itself
+      (the first version), the A320 wingbox came out at 3020 kg instead of 5637 kg
+      and its root skin at 7.8 mm instead of the thesis's 11.5 mm.
     * engine thrust is not applied (a small chordwise load; the seed's sizing cases
       do not list it).
 

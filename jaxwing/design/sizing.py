@@ -23,6 +23,15 @@ wise maximum taken again, until the merged thicknesses change less than `rtol`.
 
 The outer loops are Python; every equilibrium is the same jitted solve (fixed shapes,
 only arrays change), so it compiles once per aircraft.
+
+Batched design (`merged_design(..., batched=True)`): the cases are
+stacked (`jaxwing.loads.cases.stack_load_cases`) and every sizing iteration is ONE
+call of `_analyse_batch`, the jitted sizing step vmapped over the cases. With a
+full-span model given, the symmetric cases run on it too (a symmetric case on the
+full span equals the half model to round-off), so one aircraft needs one compilation
+in total, and models of equal shapes (`build_design_model(..., n_span=, n_chord=,
+n_point_masses=)`) share it across aircraft. A case that has converged keeps its
+thicknesses while the others iterate (`CaseResult.iterations` counts its own).
 """
 
 from __future__ import annotations
@@ -33,21 +42,32 @@ import warnings
 from dataclasses import dataclass, field
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxwing._checks import JaxwingInputError
 from jaxwing.aerodynamics.vlm import VortexLattice
-from jaxwing.coupling.equilibrium import solve_aeroelastic
+from jaxwing.coupling.equilibrium import CoupledNewton, solve_aeroelastic
 from jaxwing.design.build import DesignModel, case_flight, dead_loads, fold_half, lift_target, unfold_half
 from jaxwing.design.mass import WingMass, wing_mass
-from jaxwing.loads.cases import LoadCase
+from jaxwing.loads.cases import LoadCase, stack_load_cases
 from jaxwing.structures.section import SEED_K_E, SEED_T_MIN, WingboxThicknesses, size_wingbox
 from jaxwing.structures.solve import element_forces
 
-#: The sizing cases reach the dive Mach number (A320: M_D = 0.877); the VLM's
-#: Prandtl-Glauert correction is used up to M 0.9 as the seed's TORNADO did.
-DESIGN_MAX_MACH = 0.9
+#: The sizing cases reach the dive Mach number (A320: M_D = 0.877; B747-100:
+#: M_D = 1.07 x 0.90 = 0.963); the VLM's Prandtl-Glauert-Goethert correction is used
+#: up to M 0.97, as the seed's TORNADO did for these aircraft. Every sizing case is
+#: trimmed to its lift n m g, so the correction shapes the spanwise distribution of a
+#: fixed total lift; it does not scale the loads.
+DESIGN_MAX_MACH = 0.97
+
+
+#: The coupled Newton of the sizing step. Its tolerance (max-norm of the residual
+#: scaled by the target lift) is 1e-7 instead of the solver's default 1e-9: the sizing
+#: loop stops at a relative thickness change of 1e-3, and the C-wing's 2.5 g pull-up
+#: stalls at a round-off floor of 9e-9 (27 iterations) above the default.
+DESIGN_SOLVER = CoupledNewton(rtol=1e-7)
 
 
 def default_aero() -> VortexLattice:
@@ -101,20 +121,116 @@ def nonstructural_mass_per_length(dm: DesignModel, t: WingboxThicknesses):
     return jnp.full(dm.n_elements, 1.0) * per_side / jnp.sum(L)
 
 
-@eqx.filter_jit
-def _analyse_core(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero, k_e, t_min, alpha0):
+def _analyse_step(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero, k_e, t_min, alpha0):
     """One jitted step: structure of `t`, dead loads, trimmed equilibrium, internal
     forces, resized thicknesses (one compile per aircraft: only arrays change)."""
     dmt = dm.with_thicknesses(t)
     dl = dead_loads(dmt, case, nonstructural_mass_per_length(dm, t))
     sol = solve_aeroelastic(dmt.aero, aero, case_flight(case, dm.full_span), dl, lift_target=lift_target(case),
-                            alpha0=alpha0, throw=False)
+                            alpha0=alpha0, solver=DESIGN_SOLVER, throw=False)
     ef = element_forces(dmt.aero.structure, sol.q)
     m_b = jnp.max(jnp.abs(ef.M2), axis=1)
     t_new = size_wingbox(m_b, ef.V3, ef.T, dm.geometry, dm.material, k_e=k_e,
                          t_min_skin=t_min, t_min_spar=t_min)
     stats = (sol.result, sol.num_steps, sol.residual)
     return t_new, ef, sol.alpha, sol.q, sol.loads, stats
+
+
+_analyse_core = eqx.filter_jit(_analyse_step)
+
+
+def _static_free(dm: DesignModel) -> DesignModel:
+    """`dm` without its point-mass names (static, so they would key the compilation)."""
+    return dataclasses.replace(dm, names=())
+
+
+@eqx.filter_jit
+def _analyse_batch(dm: DesignModel, cases: LoadCase, t: WingboxThicknesses, aero, k_e, t_min, alpha0):
+    """`_analyse_core` vmapped over stacked cases (leading axis of `cases`, `t` with
+    full-model element arrays (c, n_elem), `alpha0` (c,)); one compile per model shape."""
+    core = lambda c, tt, a0: _analyse_step(dm, c, tt, aero, k_e, t_min, a0)  # noqa: E731
+    return jax.vmap(core)(cases, t, alpha0)
+
+
+def _stack_t(ts):
+    return WingboxThicknesses(*(jnp.stack([getattr(t, f) for t in ts]) for f in _T_FIELDS))
+
+
+def _index_t(t, i):
+    return WingboxThicknesses(*(getattr(t, f)[i] for f in _T_FIELDS))
+
+
+_T_FIELDS = ("upper_skin", "lower_skin", "front_spar", "rear_spar")
+
+
+def analyse_cases(dm: DesignModel, cases, ts, aero=None, *, k_e=SEED_K_E, t_min=SEED_T_MIN,
+                  alpha0=None) -> list[CaseResult]:
+    """`analyse_case` for several cases in one batched call: case i on half-wing
+    thicknesses `ts[i]`. Every case must be runnable on `dm` (antisymmetric ones need
+    the full-span model). Raises `JaxwingInputError` naming the first case whose
+    equilibrium does not converge."""
+    aero = aero or default_aero()
+    cases = list(cases)
+    for c in cases:
+        case_flight(c, dm.full_span)  # antisymmetric cases on a half model: a clear error
+    stacked = stack_load_cases(cases)
+    tt = _stack_t([unfold_half(dm, t) for t in ts])
+    a0 = jnp.asarray([0.0] * len(cases) if alpha0 is None else alpha0, float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Prandtl-Glauert above M 0.7: stated in the docs
+        t_new, ef, alpha, q, loads, (status, steps, res) = _analyse_batch(
+            _static_free(dm), stacked, tt, aero, jnp.asarray(k_e, float), jnp.asarray(t_min, float), a0)
+    status, steps, res = np.asarray(status), np.asarray(steps), np.asarray(res)
+    for i, c in enumerate(cases):
+        if int(status[i]) != 0:
+            raise JaxwingInputError(
+                f"load case {c.name!r}: the trimmed aeroelastic equilibrium did not converge "
+                f"(status {int(status[i])}, {int(steps[i])} steps, residual {float(res[i]):.3g}); "
+                "the wing cannot trim this case (stall, divergence) or the structure is too weak")
+    out = []
+    for i, c in enumerate(cases):
+        efi = jax.tree.map(lambda a: a[i], ef)
+        if dm.full_span:
+            r = dm.n_elements // 2
+            root_m = max(float(jnp.abs(efi.M2[r, 0])), float(jnp.abs(efi.M2[r - 1, 1])))
+        else:
+            root_m = float(jnp.abs(efi.M2[0, 0]))
+        qi = q[i]
+        out.append(CaseResult(c.name, fold_half(dm, _index_t(t_new, i)), efi, float(alpha[i]), float(qi[-1, 2]),
+                              root_m, q_nodes=qi, aero_loads=jax.tree.map(lambda a: a[i], loads)))
+    return out
+
+
+def size_cases(dm: DesignModel, cases, t0=None, aero=None, *, rtol=1e-3, max_iterations=30,
+               k_e=SEED_K_E, t_min=SEED_T_MIN) -> list[CaseResult]:
+    """`size_for_case` for several cases at once (one batched equilibrium per sizing
+    iteration); a converged case keeps its thicknesses while the others iterate."""
+    cases = list(cases)
+    ne = dm.n_elements // (2 if dm.full_span else 1)
+    start = time.perf_counter()
+    t_init = t0 if t0 is not None else WingboxThicknesses.uniform(jnp.full(ne, 0.01), jnp.full(ne, 0.01))
+    ts = [t_init] * len(cases)
+    alpha0 = [0.0] * len(cases)
+    done = [False] * len(cases)
+    hist = [[] for _ in cases]
+    last = [None] * len(cases)
+    for _ in range(max_iterations):
+        res = analyse_cases(dm, cases, ts, aero, k_e=k_e, t_min=t_min, alpha0=alpha0)
+        for i, r in enumerate(res):
+            if done[i]:
+                continue
+            change = float(np.max(np.abs(_as_np(r.thicknesses) - _as_np(ts[i])) / _as_np(ts[i])))
+            hist[i].append(change)
+            ts[i], alpha0[i], last[i] = r.thicknesses, r.alpha_rad, r
+            done[i] = change < rtol
+        if all(done):
+            break
+    seconds = time.perf_counter() - start
+    for i, r in enumerate(last):
+        r.iterations, r.converged, r.change, r.history = len(hist[i]), hist[i][-1] < rtol, hist[i][-1], hist[i]
+        r.mass = wing_mass(dm, unfold_half(dm, ts[i]))
+        r.seconds = seconds  # one batched loop for all cases
+    return last
 
 
 def analyse_case(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero=None, *,
@@ -129,7 +245,7 @@ def analyse_case(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero=No
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Prandtl-Glauert above M 0.7: stated in the docs
         t_new, ef, alpha, q, loads, (status, steps, res) = _analyse_core(
-            dm, dataclasses.replace(case, name="case", kind="case"), t, aero, jnp.asarray(k_e, float), jnp.asarray(t_min, float), a0)
+            _static_free(dm), dataclasses.replace(case, name="case", kind="case"), t, aero, jnp.asarray(k_e, float), jnp.asarray(t_min, float), a0)
     if int(status) != 0:
         raise JaxwingInputError(
             f"load case {case.name!r}: the trimmed aeroelastic equilibrium did not converge "
@@ -216,36 +332,53 @@ def merge(thicknesses: list[WingboxThicknesses], names: list[str], t_min=None):
 
 def merged_design(dm: DesignModel, cases, aero=None, *, rtol=1e-3, max_iterations=30,
                   refinement_passes=5, k_e=SEED_K_E, t_min=SEED_T_MIN, progress=None,
-                  full_model: DesignModel | None = None) -> MergedDesign:
+                  full_model: DesignModel | None = None, batched: bool = False) -> MergedDesign:
     """Self-design every case, merge (element-wise max), refine on the merged structure.
 
     `dm` is the half model; antisymmetric cases (roll) run on `full_model` (the
     full-span `DesignModel` of the same wing), their thicknesses folded onto the half
-    wing (the design stays symmetric)."""
+    wing (the design stays symmetric). `batched=False` (default): case by case,
+    symmetric ones on `dm` (the single-case step `_analyse_core`, shared with
+    `analyse_case`); `batched=True`: all cases in one vmapped call per iteration, on
+    `full_model` when given (one compilation per model and number of cases; see the
+    module docstring and `benchmarks/bench_design.py` for when it pays)."""
     start = time.perf_counter()
+    opts = dict(k_e=k_e, t_min=t_min)
 
     def model_for(c):
+        if full_model is not None and (batched or not c.symmetric):
+            return full_model
         if c.symmetric:
             return dm
-        if full_model is None:
-            raise JaxwingInputError(f"load case {c.name!r}: antisymmetric; pass full_model (the full-span "
-                                    "DesignModel) to run it")
-        return full_model
+        raise JaxwingInputError(f"load case {c.name!r}: antisymmetric; pass full_model (the full-span "
+                                "DesignModel) to run it")
 
-    results = []
-    for c in cases:
-        r = size_for_case(model_for(c), c, None, aero, rtol=rtol, max_iterations=max_iterations, k_e=k_e, t_min=t_min)
-        results.append(r)
+    if batched:
+        models = {id(model_for(c)): model_for(c) for c in cases}  # antisymmetric without a full model: error
+        model = next(iter(models.values())) if models else dm
+        results = size_cases(model, cases, None, aero, rtol=rtol, max_iterations=max_iterations, **opts)
+
+        def analyse_all(t, previous):
+            return analyse_cases(model, cases, [t] * len(cases), aero, alpha0=[r.alpha_rad for r in previous], **opts)
         if progress:
-            progress(r)
+            for r in results:
+                progress(r)
+    else:
+        results = []
+        for c in cases:
+            results.append(size_for_case(model_for(c), c, None, aero, rtol=rtol, max_iterations=max_iterations, **opts))
+            if progress:
+                progress(results[-1])
+
+        def analyse_all(t, previous):
+            return [analyse_case(model_for(c), c, t, aero, alpha0=r.alpha_rad, **opts) for c, r in zip(cases, previous)]
     names = [c.name for c in cases]
     t, skin, spar = merge([r.thicknesses for r in results], names, t_min)
     refined, change, k = [], float("nan"), 0
     for k in range(1, refinement_passes + 1):
-        refined = [analyse_case(model_for(c), c, t, aero, k_e=k_e, t_min=t_min) for c in cases]
+        refined = analyse_all(t, refined or results)
         t_new, skin, spar = merge([r.thicknesses for r in refined], names, t_min)
-        a, b = _as_np(t), _as_np(t_new)
-        change = float(np.max(np.abs(b - a) / a))
+        change = float(np.max(np.abs(_as_np(t_new) - _as_np(t)) / _as_np(t)))
         t = t_new
         if change < rtol:
             break
@@ -278,3 +411,58 @@ def lift_slope_function(dm: DesignModel, aero=None):
         return jnp.asarray(vals)
 
     return slope
+
+
+@dataclass
+class AircraftDesign:
+    """`design_aircraft`'s result: the models, the cases run and the merged design."""
+
+    aircraft: object
+    half: DesignModel
+    full: DesignModel | None
+    cases: list
+    skipped: list
+    design: MergedDesign
+    seconds_setup: float = 0.0
+
+
+def design_aircraft(aircraft, *, include=None, n_span=None, n_chord=None, n_point_masses=None,
+                    aero=None, design_speeds=None, material=None, secondary_mass_kg=None,
+                    **merged_kw) -> AircraftDesign:
+    """The critical-case self-design of a parsed `Aircraft` (what `jaxwing design` runs).
+
+    Builds the half-wing model (and the full-span one when an antisymmetric case is
+    run), the gust lift slope of the rigid wing, the critical cases of the file
+    (`include` overrides its list; lateral gusts are skipped: they need side loads on
+    a fin in the one-wing model), then `merged_design`. `n_span`, `n_chord`,
+    `n_point_masses`: mesh override (`build_design_model`). `design_speeds`,
+    `material` (a `jaxwing.structures.material.Material`) and `secondary_mass_kg`
+    (fixed, whole wing) replace the file's values, for sensitivity studies."""
+    from jaxwing.design.build import build_design_model
+    from jaxwing.loads.cases import critical_load_cases
+
+    start = time.perf_counter()
+    kw = dict(n_span=n_span, n_chord=n_chord, n_point_masses=n_point_masses)
+    half = build_design_model(aircraft, **kw)
+    aero = aero or default_aero()
+    cases = critical_load_cases(aircraft, lift_slope_function(half, aero), include=include,
+                                design_speeds=design_speeds)
+    run = [c for c in cases if c.symmetric or c.kind == "roll"]
+    skipped = [c.name for c in cases if c not in run]
+    if not run:
+        raise JaxwingInputError(f"cases: none of {[c.name for c in cases]} can be run by the one-wing model")
+    full = build_design_model(aircraft, full_span=True, **kw) if any(not c.symmetric for c in run) else None
+
+    def patch(dm):
+        if dm is None:
+            return None
+        if material is not None:
+            dm = eqx.tree_at(lambda d: d.material, dm, material)
+        if secondary_mass_kg is not None:
+            dm = eqx.tree_at(lambda d: d.secondary_mass_kg, dm, jnp.asarray(float(secondary_mass_kg)))
+        return dm
+
+    half, full = patch(half), patch(full)
+    setup = time.perf_counter() - start
+    md = merged_design(half, run, aero, full_model=full, **merged_kw)
+    return AircraftDesign(aircraft, half, full, run, skipped, md, setup)
