@@ -17,7 +17,8 @@ The derivative of `jnp.maximum` at the fixed point is that of the active case.
 Parameters p (`SizingParameters`):
     sigma_scale         multiplies the material's allowables sigma_alw and tau_alw
                         (the seed's tau_alw = 0.55 sigma_alw follows sigma_alw), -;
-    secondary_fraction  secondary structure / wing mass, -;
+    secondary_fraction  secondary structure / wing mass, -; with a fixed secondary
+                        mass in the file (the seed's input) that mass scales with it;
     q_factor            design dynamic pressure factor: the placard's EAS v_C and v_D
                         scaled by sqrt(q_factor) (q_D = rho0 v_D^2 / 2 scales by
                         q_factor); the Mach limits stay; every case, its altitude,
@@ -75,8 +76,16 @@ def interpolated_lift_slope(dm: DesignModel, aero=None, machs=None):
 
 
 def _with_params(dm: DesignModel, p: SizingParameters) -> DesignModel:
+    """`dm` at parameters p. The secondary fraction: where the model has a fixed
+    secondary mass (the seed's input, `secondary_mass_kg` > 0), that mass scales with
+    f / f0 (the seed's secondary mass is f times the actual wing mass: 0.3 x 8811 kg =
+    2644 kg for the A320); otherwise the fraction itself is set."""
+    f0 = dm.secondary_fraction
+    f = jnp.asarray(p.secondary_fraction, float)
     dm = eqx.tree_at(lambda d: d.material.sigma_yield, dm, dm.material.sigma_yield * p.sigma_scale)
-    return eqx.tree_at(lambda d: d.secondary_fraction, dm, jnp.asarray(p.secondary_fraction, float))
+    if hasattr(dm, "secondary_mass_kg"):
+        dm = eqx.tree_at(lambda d: d.secondary_mass_kg, dm, dm.secondary_mass_kg * f / f0)
+    return eqx.tree_at(lambda d: d.secondary_fraction, dm, f)
 
 
 def _size_case(dm: DesignModel, case, t: WingboxThicknesses, aero, k_e, t_min):
