@@ -1,7 +1,10 @@
-"""Static aeroelastic equilibrium: limits, trim, solver agreement, divergence, gradients.
+"""Static aeroelastic equilibrium: limits, trim, solver agreement, the re-assembled
+residual, divergence (and its refusal), bad states, gradients.
 
-All cases use one small wing (8 strips x 2 chordwise panels, 8 beam elements) so that
-each solver compiles once; stiffnesses change as arrays, not shapes.
+All cases use one small wing (8 strips x 2 chordwise panels, 8 beam elements) and as
+few compiled solves as possible (test time): a plain Newton solve (`throw=True`), a
+trimmed one (`throw=False`), the staggered loop and the naive re-assembly; stiffnesses,
+densities and targets change as arrays, not shapes.
 """
 
 import jax
@@ -9,9 +12,17 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxwing._checks import JaxwingInputError
 from jaxwing.aerodynamics.interface import Reference, flight_state
 from jaxwing.aerodynamics.vlm import VortexLattice
-from jaxwing.coupling.equilibrium import AeroelasticModel, CoupledNewton, Staggered, solve_aeroelastic
+from jaxwing.coupling.equilibrium import (
+    ABOVE_DIVERGENCE,
+    TRIM_UNREACHABLE,
+    AeroelasticModel,
+    CoupledNewton,
+    Staggered,
+    solve_aeroelastic,
+)
 from jaxwing.coupling.stability import divergence_dynamic_pressure
 from jaxwing.geometry.elastic_axis import elastic_axis, mesh_beam_map
 from jaxwing.geometry.mesh import surface_mesh
@@ -22,8 +33,10 @@ from jaxwing.structures.stiffness import SectionStiffness
 
 SPAN, CHORD = 10.0, 1.0
 AERO = VortexLattice()
-FLIGHT = flight_state(50.0, 1.225, alpha=0.05, control_deflections=[0.0])
-Q_INF = 0.5 * 1.225 * 50.0**2
+V, RHO = 50.0, 1.225
+FLIGHT = flight_state(V, RHO, alpha=0.05, control_deflections=[0.0])
+Q_INF = 0.5 * RHO * V**2
+TARGET = Q_INF * 2 * SPAN * CHORD * 0.3  # CL 0.3
 
 
 def _wing(sweep=0.0, ns=8, front=0.3, rear=0.5):
@@ -42,12 +55,35 @@ def _model(EI=1e6, GJ=2e5, sweep=0.0):
     return AeroelasticModel(S, (mesh,), (mesh_beam_map(ax),), ref)
 
 
+def _flight(density=RHO):
+    return flight_state(V, density, alpha=0.05, control_deflections=[0.0])
+
+
+def _solve(model, flight=FLIGHT):  # the plain Newton solve: one compile
+    return solve_aeroelastic(model, AERO, flight, Loads.zeros(model.structure))
+
+
+def _trim(model, target, **kw):  # the trimmed Newton solve: one compile
+    return solve_aeroelastic(model, AERO, FLIGHT, Loads.zeros(model.structure), lift_target=target,
+                             throw=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def flexible():
+    m = _model()
+    return m, _solve(m)
+
+
+@pytest.fixture(scope="module")
+def q_divergence():
+    return divergence_dynamic_pressure(_model(), AERO, FLIGHT)
+
+
 def test_stiff_structure_converges_to_rigid_aerodynamics():
     rigid = AERO(_model().meshes, FLIGHT, _model().reference)
     dev = []
     for k in (1e2, 1e4):
-        sol = solve_aeroelastic(_model(1e6 * k, 2e5 * k), AERO, FLIGHT, Loads.zeros(_model().structure))
-        assert sol.converged
+        sol = _solve(_model(1e6 * k, 2e5 * k))
         dev.append(float(sol.loads.CL / rigid.CL - 1))
     # Elastic twist, and so the lift change, vanish like 1/stiffness (to first order:
     # the ratio of the deviations is the stiffness ratio within 2 %).
@@ -55,13 +91,14 @@ def test_stiff_structure_converges_to_rigid_aerodynamics():
     np.testing.assert_allclose(dev[0] / dev[1], 100.0, rtol=0.02)
 
 
-def test_newton_and_staggered_find_the_same_equilibrium():
-    m = _model()
-    a = solve_aeroelastic(m, AERO, FLIGHT, Loads.zeros(m.structure), solver=CoupledNewton())
-    b = solve_aeroelastic(m, AERO, FLIGHT, Loads.zeros(m.structure), solver=Staggered())
-    # This wing is very flexible (tip deflection 6.7 % of the span, 5 deg elastic twist):
-    # three load steps of at most six Newton iterations each.
-    assert int(a.num_steps) <= 18
+def test_newton_and_staggered_find_the_same_equilibrium(flexible):
+    m, a = flexible
+    b = solve_aeroelastic(m, AERO, FLIGHT, Loads.zeros(m.structure), solver=Staggered(), throw=False)
+    assert b.converged
+    # This wing is very flexible (tip deflection 6.7 % of the span, 5 deg elastic
+    # twist); Newton's passes on the re-frozen influence stay few.
+    assert int(a.num_steps) <= 12
+    assert int(b.num_steps) > int(a.num_steps)
     np.testing.assert_allclose(a.q, b.q, atol=1e-9 * float(jnp.max(jnp.abs(a.q))) + 1e-12)
     # An elastic straight wing with the elastic axis behind the quarter chord twists
     # nose up and lifts more than the rigid one (below divergence).
@@ -69,24 +106,31 @@ def test_newton_and_staggered_find_the_same_equilibrium():
     assert a.loads.CL > rigid.CL and a.q[-1, 4] > 0
 
 
+def test_solved_residual_is_the_fully_reassembled_one():
+    # The default re-freezes the influence on the deformed shape in outer passes: its
+    # equilibrium is the one with the VLM re-assembled in every residual evaluation
+    # (the naive reference), to the residual tolerance.
+    m = _model()
+    a = _trim(m, TARGET)
+    b = _trim(m, TARGET, solver=CoupledNewton(frozen_influence=False))
+    assert a.converged and b.converged
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-8 * float(jnp.max(jnp.abs(b.q))))
+    np.testing.assert_allclose(float(a.alpha), float(b.alpha), rtol=1e-8)
+
+
 def test_trim_reaches_target_and_matches_rigid_aerodynamics():
     stiff = _model(1e12, 1e12)
-    target = Q_INF * 2 * SPAN * CHORD * 0.3
-    for frozen, tol in ((False, 1e-6), (True, 1e-4)):
-        sol = solve_aeroelastic(stiff, AERO, FLIGHT, Loads.zeros(stiff.structure), lift_target=target,
-                                solver=CoupledNewton(frozen_influence=frozen))
-        lift = sol.loads.total_force[2] * jnp.cos(sol.alpha) - sol.loads.total_force[0] * jnp.sin(sol.alpha)
-        assert abs(float(lift) / target - 1) < 1e-9
-        # A (practically) rigid wing trims where the rigid VLM alone gives the target
-        # CL. rtol: exact re-assembly leaves only the elastic twist of a 1e6 times
-        # stiffer wing (~0.25e-6); the frozen influence keeps the freestream wake at the
-        # initial alpha (0.050 rad instead of the trimmed 0.054), a 1e-5-level change.
-        rigid = AERO(stiff.meshes, flight_state(50.0, 1.225, alpha=sol.alpha, control_deflections=[0.0]),
-                     stiff.reference)
-        np.testing.assert_allclose(float(rigid.CL), 0.3, rtol=tol)
+    sol = _trim(stiff, TARGET)
+    assert sol.converged
+    lift = sol.loads.total_force[2] * jnp.cos(sol.alpha) - sol.loads.total_force[0] * jnp.sin(sol.alpha)
+    assert abs(float(lift) / TARGET - 1) < 1e-9
+    # A (practically) rigid wing trims where the rigid VLM alone gives the target
+    # CL; what is left is the elastic twist of a 1e6 times stiffer wing (~0.25e-6).
+    rigid = AERO(stiff.meshes, flight_state(V, RHO, alpha=sol.alpha, control_deflections=[0.0]), stiff.reference)
+    np.testing.assert_allclose(float(rigid.CL), 0.3, rtol=1e-6)
 
 
-def test_divergence_of_straight_wing_against_strip_theory():
+def test_divergence_of_straight_wing_against_strip_theory(q_divergence):
     # Uniform straight cantilever, torsion only: q_D = (pi/2)^2 GJ / (e c a l^2),
     # e the distance from the quarter chord (aerodynamic centre) to the elastic axis,
     # a the lift slope (Bisplinghoff, Ashley & Halfman 1955, sec. 8-2). Strip theory
@@ -96,32 +140,74 @@ def test_divergence_of_straight_wing_against_strip_theory():
     m = _model()
     GJ = 2e5
     e = (0.4 - 0.25) * CHORD
-    cl = lambda a: AERO(m.meshes, flight_state(50.0, 1.225, alpha=a, control_deflections=[0.0]), m.reference).CL
+    cl = lambda a: AERO(m.meshes, flight_state(V, RHO, alpha=a, control_deflections=[0.0]), m.reference).CL
     a3d = float((cl(0.01) - cl(-0.01)) / 0.02)
     q_strip = (np.pi / 2) ** 2 * GJ / (e * CHORD * a3d * SPAN**2)
-    qd = divergence_dynamic_pressure(m, AERO, FLIGHT)
-    assert 1.0 <= qd / q_strip < 1.15
+    assert 1.0 <= q_divergence / q_strip < 1.15
 
 
-def test_sweep_moves_divergence():
+def test_sweep_moves_divergence(q_divergence):
     # Forward sweep couples bending into nose-up twist and lowers q_D; aft sweep raises it.
-    q = {s: divergence_dynamic_pressure(_model(sweep=s), AERO, FLIGHT) for s in (-0.3, 0.0, 0.3)}
-    assert q[-0.3] < q[0.0] < q[0.3]
+    q = {s: divergence_dynamic_pressure(_model(sweep=s), AERO, FLIGHT) for s in (-0.3, 0.3)}
+    assert q[-0.3] < q_divergence < q[0.3]
+
+
+def test_every_solve_reports_its_divergence_margin(flexible, q_divergence):
+    m, sol = flexible
+    # q_D of the solve's own Jacobian at the equilibrium (frozen influence of the last
+    # pass) against the host eigenproblem on the re-assembled residual linearised at
+    # the same state: equal up to the freezing of the last pass (~1e-3). This wing is
+    # very flexible, so the deformed state's q_D is 12 % above the jig's.
+    assert float(sol.divergence_margin) > 0
+    np.testing.assert_allclose(float(sol.divergence_pressure),
+                               divergence_dynamic_pressure(m, AERO, FLIGHT, q_nodes=sol.q), rtol=1e-2)
+    assert float(sol.divergence_pressure) > q_divergence
+
+
+def test_state_above_divergence_is_refused(q_divergence):
+    # Beyond q_D the linear system still has a solution (the unstable, spurious
+    # equilibrium) or the Newton runs away: either way the state is refused.
+    m = _model()
+    with pytest.raises(Exception, match="above the divergence dynamic pressure"):
+        jax.block_until_ready(_solve(m, _flight(1.2 * q_divergence / (0.5 * V**2))))
+
+
+def test_unreachable_trim_target_is_reported_with_the_state_reached():
+    m = _model(1e12, 1e12)
+    sol = _trim(m, Q_INF * 2 * SPAN * CHORD * 40.0)  # CL 40: beyond any lift curve
+    assert int(sol.result) == TRIM_UNREACHABLE
+    assert np.isfinite(float(sol.alpha)) and int(sol.num_steps) > 0 and float(sol.residual) > 1e-9
+
+
+def test_non_convergence_is_reported_not_returned_as_valid():
+    m = _model()
+    sol = solve_aeroelastic(m, AERO, FLIGHT, Loads.zeros(m.structure),
+                            solver=Staggered(max_steps=2), throw=False)
+    assert int(sol.result) == 1 and int(sol.num_steps) == 2 and float(sol.residual) > 1e-9
+    assert np.all(np.isfinite(np.asarray(sol.q)))  # what was reached, flagged as such
+
+
+def test_bad_input_is_refused():
+    m = _model()
+    with pytest.raises(JaxwingInputError, match="lift_target"):
+        solve_aeroelastic(m, AERO, FLIGHT, Loads.zeros(m.structure), lift_target=0.0)
+    with pytest.raises(JaxwingInputError, match="flight.density"):
+        solve_aeroelastic(m, AERO, _flight(-1.0), Loads.zeros(m.structure))
 
 
 def test_gradients_match_finite_differences_and_forward_mode():
-    target = Q_INF * 2 * SPAN * CHORD * 0.3
-
+    # Through the re-frozen solve: its derivatives are those of the re-assembled
+    # residual (refined adjoint), so they match finite differences of the solve.
     def tip(params):
         EI, GJ, lt = params
         m = _model(EI, GJ)
-        sol = solve_aeroelastic(m, AERO, FLIGHT, Loads.zeros(m.structure), lift_target=lt)
+        sol = _trim(m, lt)
         return sol.q[-1, 2] + 10.0 * sol.alpha
 
-    p0 = jnp.array([1e6, 2e5, target])
+    p0 = jnp.array([1e6, 2e5, TARGET])
     g = jax.grad(tip)(p0)
-    fwd = jnp.array([jax.jvp(tip, (p0,), (jnp.eye(3)[i],))[1] for i in range(3)])
-    np.testing.assert_allclose(g, fwd, rtol=1e-10)
+    d = jnp.array([0.3, -0.5, 0.8]) * p0  # one forward-mode direction
+    np.testing.assert_allclose(jax.jvp(tip, (p0,), (d,))[1], jnp.dot(g, d), rtol=1e-10)
     for i in range(3):
         h = 1e-4 * float(p0[i])
         e = jnp.eye(3)[i] * h

@@ -9,5 +9,10 @@ from jaxwing.coupling.equilibrium import (
     lift,
     solve_aeroelastic,
 )
-from jaxwing.coupling.stability import aileron_effectiveness, divergence_dynamic_pressure
-from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, nodal_loads
+from jaxwing.coupling.stability import (
+    aileron_effectiveness,
+    divergence_dynamic_pressure,
+    linear_aileron_effectiveness,
+    reversal_dynamic_pressure,
+)
+from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, nodal_loads, twist_sections

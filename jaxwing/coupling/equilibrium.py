@@ -14,23 +14,66 @@ deformed geometry), F_dead gravity, fuel, engines and any other non-follower loa
 and L the lift of the whole aircraft (mirror images included) normal to the
 freestream.
 
+Aerodynamics in the residual (`CoupledNewton` / `Staggered` settings):
+    refreeze (default)  F_aero is the aerodynamic method as given (VLM with its
+                     near-field forces) on the deformed meshes, fully re-assembled: the
+                     residual of the seed's loop, solved to `rtol`. The Newton works in
+                     outer passes: the VLM influence is assembled on the current
+                     deformed shape and alpha, frozen, the frozen problem solved by
+                     Newton (O(N^2) aerodynamic stiffness, no assembly per iteration),
+                     and re-assembled, until the re-assembled residual is below `rtol`
+                     (a frozen influence on its own mesh is the full VLM to rounding, so
+                     the state solves the full residual). Measured on the A320 2.5 g
+                     pull-up (16 elements, 64 panels): 3-4 passes, 11 Newton iterations
+                     in all, alpha and tip deflection equal to the naive full
+                     re-assembly at every evaluation (`frozen_influence=False`) to 4e-10
+                     and 7e-12 relative.
+    refreeze=False   influence frozen once on the jig meshes at the initial alpha, with
+                     the linear Kutta-Joukowski forces (onset flow only; the near-field
+                     forces of a frozen lattice miss a first-order term): the
+                     linear-aeroelastic (NASTRAN SOL 144-style) residual. It is solved
+                     exactly, but it is another residual: on the same A320 case it
+                     differs from the re-assembled linear-force equilibrium by 2.5e-3 in
+                     alpha and 1.2e-3 in tip deflection, and from the default
+                     (near-field) one by 1.1e-2 and 6e-3 (the jig has dihedral and
+                     twist, and M 0.88 stretches the lattice by 1/beta = 2.1, so the
+                     freezing error is first order). Cheapest: one assembly per solve.
+    frozen_influence=False  re-assembly inside every residual evaluation (the naive
+                     reference; its Jacobian differentiates the assembly, O(N^2) per
+                     direction with a large constant).
+
 Forward schemes (selectable, same equilibrium):
     `CoupledNewton`  Newton on the coupled system; its Jacobian is the assembled
                      structural tangent (element-level AD) minus the aerodynamic
-                     stiffness d(P^T F_aero)/dx by forward-mode AD; backtracking line
-                     search on the scaled residual.
+                     stiffness d(P^T F_aero)/dx by forward-mode AD, evaluated together
+                     with the residual; full steps, halved only on NaN; adaptive load
+                     steps (one by default, halved on failure).
     `Staggered`      the seed's Dirichlet-Neumann loop: aerodynamics on the current
                      shape (with alpha re-trimmed by a scalar Newton step), then a
                      structural solve with those loads frozen, under-relaxed.
 
 Derivatives: whatever the forward scheme, the converged x* is differentiated by the
-implicit function theorem of the residual above: dx = -J^{-1} (dr/dtheta) dtheta, with
-J factorised once at x* and used through `jax.lax.custom_linear_solve`, so reverse mode
-costs one transposed solve (the adjoint) and forward mode one solve; the iterations
-are never differentiated.
+implicit function theorem of the residual that was solved: dx = -J^{-1} (dr/dtheta)
+dtheta through `jax.lax.custom_linear_solve`, so reverse mode costs one transposed
+solve (the adjoint) and forward mode one solve; the iterations are never
+differentiated. J is the last Jacobian of the forward solve, factorised once. With
+`refreeze` it is the frozen-influence Jacobian, and the solve is refined
+(`adjoint_refinements` times, y <- y + J^-1 (b - J_full y)) with exact products of the
+re-assembled residual (a JVP, or in reverse mode a VJP, through the assembly), so the
+derivatives are those of the full residual.
+
+Checks reported with every solve (`AeroelasticSolution`): the divergence dynamic
+pressure of the system linearised at the state reached, and the status: a state whose
+dynamic pressure is at or above it is refused (`ABOVE_DIVERGENCE`: beyond divergence
+the Newton finds the unstable, spurious equilibrium or runs away), a trim that does
+not converge with the lift curve falling or |alpha| > 45 deg is `TRIM_UNREACHABLE`,
+and non-convergence `MAX_STEPS_REACHED`, each with the iterations, residual, alpha and
+state reached.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import equinox as eqx
 import jax
@@ -44,15 +87,20 @@ from jaxwing.structures.loads import Loads, dead_loads, follower_loads
 from jaxwing.structures.model import BeamModel
 from jaxwing.structures.solve import _element_tangents, internal_forces
 
-SUCCESSFUL, MAX_STEPS_REACHED, NONFINITE, SINGULAR = 0, 1, 2, 3
+SUCCESSFUL, MAX_STEPS_REACHED, NONFINITE, SINGULAR, ABOVE_DIVERGENCE, TRIM_UNREACHABLE = 0, 1, 2, 3, 4, 5
 RESULT_MESSAGES = (
     "",
     "jaxwing.coupling: the aeroelastic iteration did not converge within max_steps "
-    "(beyond divergence, or a trim target out of reach? call with throw=False to inspect "
-    "residual, num_steps and the state reached)",
+    "(call with throw=False to inspect residual, num_steps, alpha and the state reached)",
     "jaxwing.coupling: the aeroelastic state became NaN or inf (diverged)",
     "jaxwing.coupling: the coupled Jacobian is singular (at or beyond divergence, or a "
     "mechanism)",
+    "jaxwing.coupling: the flight dynamic pressure is above the divergence dynamic pressure "
+    "of the system linearised at the state reached: no stable static equilibrium (call with "
+    "throw=False to inspect divergence_pressure, residual and the state reached)",
+    "jaxwing.coupling: the trim target is out of reach: the lift curve of the deformed wing "
+    "does not reach it (dL/dalpha <= 0 or |alpha| > 45 deg at the state reached; call with "
+    "throw=False to inspect alpha and loads)",
 )
 
 
@@ -79,28 +127,44 @@ class AeroelasticModel(eqx.Module):
 class CoupledNewton(eqx.Module):
     """Newton settings. `rtol`: max-norm of the scaled residual (forces over the
     characteristic aerodynamic force, moments over it times the span, trim as a fraction
-    of the target lift). `max_steps`: per load step. `n_load_steps`: the loads (dead
-    loads and the target lift, or the dynamic pressure without trim) are applied in
-    this many equal steps. `nonlinear`: corotational (True) or linear beam (False).
-    `frozen_influence`: VLM influence matrices frozen on the jig mesh (see `_influence`)."""
+    of the target lift). `max_steps`: per load step. `n_load_steps`: the first load
+    step applies 1/n_load_steps of the loads (dead loads and the target lift, or the
+    dynamic pressure without trim); later steps adapt (doubled after a success, halved
+    after a failure, at most `max_cuts` halvings). `nonlinear`: corotational (True) or
+    linear beam (False). `frozen_influence`: VLM influence matrices frozen on the jig
+    mesh (see the module docstring for the residual this solves). `refreeze`: with
+    the frozen influence, re-assemble it on the deformed meshes (and the solved alpha)
+    in outer passes (at most `max_passes`) until the fully re-assembled residual is
+    below `rtol`; the derivatives then refine the frozen-Jacobian solve
+    `adjoint_refinements` times with exact products of the re-assembled residual."""
 
     rtol: float = eqx.field(static=True, default=1e-9)
-    max_steps: int = eqx.field(static=True, default=25)
+    max_steps: int = eqx.field(static=True, default=20)
     line_search_steps: int = eqx.field(static=True, default=8)
     nonlinear: bool = eqx.field(static=True, default=True)
     frozen_influence: bool = eqx.field(static=True, default=True)
-    n_load_steps: int = eqx.field(static=True, default=3)
+    n_load_steps: int = eqx.field(static=True, default=1)
+    max_cuts: int = eqx.field(static=True, default=6)
+    refreeze: bool = eqx.field(static=True, default=True)
+    check_divergence: bool = eqx.field(static=True, default=True)
+    max_passes: int = eqx.field(static=True, default=6)
+    adjoint_refinements: int = eqx.field(static=True, default=3)
 
 
 class Staggered(eqx.Module):
     """Fixed-point (Dirichlet-Neumann) settings, for comparison with `CoupledNewton`.
-    `relaxation`: under-relaxation factor of the structural update."""
+    `relaxation`: under-relaxation factor of the structural update. With `refreeze`
+    (default) the aerodynamics of every pass is assembled on the current shape (the
+    seed's loop, the same residual as `CoupledNewton(refreeze=True)`); else as
+    `CoupledNewton(refreeze=False)`."""
 
     rtol: float = eqx.field(static=True, default=1e-9)
     max_steps: int = eqx.field(static=True, default=200)
     relaxation: float = eqx.field(static=True, default=1.0)
     nonlinear: bool = eqx.field(static=True, default=True)
     frozen_influence: bool = eqx.field(static=True, default=True)
+    refreeze: bool = eqx.field(static=True, default=True)
+    check_divergence: bool = eqx.field(static=True, default=True)
 
 
 class AeroelasticSolution(eqx.Module):
@@ -111,9 +175,15 @@ class AeroelasticSolution(eqx.Module):
         alpha: angle of attack, rad (the trimmed one when trimming).
         loads: `AeroLoads` on the deformed meshes at equilibrium.
         meshes: tuple of deformed `SurfaceMesh`.
-        result: int status (0 success, see `RESULT_MESSAGES`).
-        num_steps: iterations taken.
+        result: int status (0 success, see `RESULT_MESSAGES`: 1 not converged, 2 NaN, 3
+            singular Jacobian, 4 above divergence, 5 trim target out of reach).
+        num_steps: Newton (or staggered) iterations taken, all passes and load steps.
         residual: max-norm of the scaled residual at the returned state.
+        divergence_pressure: divergence dynamic pressure q_D of the system linearised
+            at the equilibrium (fixed alpha: det(K_T - (q_D / q) dF/dq) = 0), Pa, or at
+            the jig when the solve failed; inf when there is no positive real root; nan
+            when not checked (`check_divergence=False`). Not differentiated.
+        dynamic_pressure: the flight's dynamic pressure q, Pa.
     """
 
     q: Float[Array, "n 6"]
@@ -123,10 +193,17 @@ class AeroelasticSolution(eqx.Module):
     result: Int[Array, ""]
     num_steps: Int[Array, ""]
     residual: Float[Array, ""]
+    divergence_pressure: Float[Array, ""]
+    dynamic_pressure: Float[Array, ""]
 
     @property
     def converged(self):
         return self.result == SUCCESSFUL
+
+    @property
+    def divergence_margin(self):
+        """q_D / q - 1: positive below divergence."""
+        return self.divergence_pressure / self.dynamic_pressure - 1.0
 
 
 # ----------------------------------------------------------------------------------
@@ -250,62 +327,162 @@ def _load_fraction(params, static, lam):
     return (model, aero, flight, dead, lift_target, influence)
 
 
-def _newton(x0, params, static, solver: CoupledNewton):
+def _tolerance_floor(params, scale):
+    """Round-off floor of the scaled residual (as in `jaxwing.structures.solve`): an
+    element's axial force carries an error ~eps |u| EA / l0; returns the factor that
+    multiplies max|q| (the floor is 64 eps max|q| k_ax / min(scale))."""
+    S = jax.lax.stop_gradient(params[0].structure)
+    k_ax = jnp.max(S.section.EA / S.element_lengths())
+    s_min = jnp.min(jnp.where(S.fixed > 0, jnp.inf, scale[: S.n_dof]))  # force rows, not the unit ones
+    return 64.0 * jnp.finfo(scale.dtype).eps * k_ax / s_min
+
+
+def _residual_and_jacobian(x, p, static):
+    """(r(x), J(x)) in one pass: the aerodynamic part by forward-mode AD (its primal
+    comes with it), the structural tangent assembled from element-level AD."""
+    jac_ext, r_ext = jax.jacfwd(lambda y: (_external(y, p, static),) * 2, has_aux=True)(x)
+    return _internal(x, p, static) + r_ext, _internal_jacobian(x, p, static) + jac_ext
+
+
+def _newton(x0, params, static, solver: CoupledNewton, rtol=None):
+    """Newton on the coupled residual with adaptive load stepping.
+
+    Each iteration evaluates the residual and the coupled Jacobian together (one
+    forward-mode pass through the aerodynamics, which holds the one LU factorisation
+    of the VLM matrix of that state), so a converged solve of k iterations costs k + 1
+    such evaluations. Load stepping: the first step tries `1 / n_load_steps` of the
+    load (dead loads and target lift, or the dynamic pressure); a step whose Newton
+    fails (NaN, a residual 1e6 times its start, or `max_steps`) is retried at half the
+    increment (at most `max_cuts` times in all), a step that succeeds doubles the next
+    increment. `rtol` (default `solver.rtol`): the final tolerance. Returns x,
+    (status, iterations, residual, load fraction), J(x)."""
+    rtol_final = solver.rtol if rtol is None else rtol
     scale = _scale(params, static, x0.shape[0])
+    floor = _tolerance_floor(params, scale)
     rnorm = lambda r: jnp.max(jnp.abs(r / scale))
+    n = x0.shape[0]
 
     def newton_at(x, lam):
-        # Newton with full steps. A residual-norm line search rejects good steps here:
-        # the stiff axial modes of slender beams dominate any force norm after a step
-        # from a straight shape (it ignores the shortening of the bent beam) and the
-        # next step removes that. Load stepping (`n_load_steps`) keeps the steps short
-        # instead; a step is halved only where the residual becomes NaN/inf.
         p = _load_fraction(params, static, lam)
-        res = lambda x: _residual(x, p, static)
         # intermediate load steps need no tight convergence, only a good start
-        tol = jnp.where(lam < 1.0, jnp.maximum(solver.rtol, 1e-4), solver.rtol)
+        rtol = jnp.where(lam < 1.0, jnp.maximum(rtol_final, 1e-4), rtol_final)
+        tol = lambda x: jnp.maximum(rtol, floor * jnp.max(jnp.abs(x)))
 
+        # One loop, one evaluation site (compile time): each pass evaluates (r, J) at
+        # the trial point x + a dx. A finite trial is accepted and, unless converged,
+        # gives the next full Newton step (a = 1); a NaN/inf trial halves a. (A
+        # residual-norm line search would reject good steps here: the stiff axial
+        # modes of slender beams dominate any force norm after a step from a straight
+        # shape, and the next step removes that.)
         def cond(st):
-            x, r, rn, it, status = st
-            return (status == SUCCESSFUL) & (it < solver.max_steps) & (rn > tol)
+            x, dx, a, r, J, rn, rn0, it, k, status, done = st
+            return (status == SUCCESSFUL) & ~done
 
         def body(st):
-            x, r, rn, it, status = st
-            J = _jacobian(x, p, static)
-            dx = jnp.linalg.solve(J, -r)
-            ok = jnp.all(jnp.isfinite(dx))
-            dx = jnp.where(ok, dx, 0.0)
+            x, dx, a, r, J, rn, rn0, it, k, status, done = st
+            xt = x + a * dx
+            rt, Jt = _residual_and_jacobian(xt, p, static)
+            rnt = rnorm(rt)
+            finite = jnp.isfinite(rnt)
+            x, r, J, rn = jax.tree.map(lambda u, v: jnp.where(finite, u, v), (xt, rt, Jt, rnt), (x, r, J, rn))
+            rn0 = jnp.where(it == 0, rn, rn0)
+            converged = finite & (rn <= tol(x))
+            new_dx = jnp.linalg.solve(J, -r)
+            singular = finite & ~converged & ~jnp.all(jnp.isfinite(new_dx))
+            step = finite & ~converged & ~singular & (it < solver.max_steps)
+            dx = jnp.where(step, new_dx, dx)
+            a = jnp.where(finite, 1.0, 0.5 * a)
+            k = jnp.where(finite, 0, k + 1)
+            status = jnp.where(singular, SINGULAR, status)
+            status = jnp.where(k > solver.line_search_steps, NONFINITE, status)
+            status = jnp.where((status == SUCCESSFUL) & (rn > 1e6 * jnp.maximum(rn0, 1.0)), NONFINITE, status)
+            status = jnp.where((status == SUCCESSFUL) & finite & ~converged & ~step, MAX_STEPS_REACHED, status)
+            return x, dx, a, r, J, rn, rn0, it + step.astype(it.dtype), k, status, converged
 
-            def ls_cond(s):
-                k, a, xt, rt = s
-                return (k == 0) | ((k <= solver.line_search_steps) & ~jnp.all(jnp.isfinite(rt)))
+        z = jnp.zeros_like(x)
+        init = (x, z, jnp.asarray(1.0), z, jnp.zeros((n, n)), jnp.asarray(jnp.inf), jnp.asarray(jnp.inf),
+                jnp.asarray(0), jnp.asarray(0), jnp.asarray(SUCCESSFUL), jnp.asarray(False))
+        x, _, _, r, J, rn, _, it, _, status, _ = jax.lax.while_loop(cond, body, init)
+        return x, J, rn, it, status
 
-            def ls_body(s):
-                k, a, *_ = s
-                a = jnp.where(k == 0, 1.0, 0.5 * a)
-                xt = x + a * dx
-                return k + 1, a, xt, res(xt)
+    def step_cond(c):
+        x, J, lam, dlam, total, cuts, rn, status = c
+        return (lam < 1.0) & (status == SUCCESSFUL)
 
-            _, _, xn, rnew = jax.lax.while_loop(ls_cond, ls_body, (0, 1.0, x, r))
-            rnn = rnorm(rnew)
-            status = jnp.where(ok, status, SINGULAR)
-            status = jnp.where(jnp.isfinite(rnn) | ~ok, status, NONFINITE)
-            return xn, rnew, rnn, it + 1, status
+    def step_body(c):
+        x, J, lam, dlam, total, cuts, rn, status = c
+        lam_t = jnp.minimum(lam + dlam, 1.0)
+        xn, Jn, rnn, it, st = newton_at(x, lam_t)
+        good = st == SUCCESSFUL
+        can_cut = cuts < solver.max_cuts
+        # a failed step is retried from the last good state; when no cut is left the
+        # failed state is returned (what was reached), with its J and load fraction
+        take = good | ~can_cut
+        x = jnp.where(take, xn, x)
+        J = jnp.where(take, Jn, J)
+        lam = jnp.where(take, lam_t, lam)
+        dlam = jnp.where(good, 2.0 * dlam, 0.5 * dlam)
+        cuts = cuts + jnp.where(good, 0, 1)
+        status = jnp.where(good | can_cut, SUCCESSFUL, st)
+        return x, J, lam, dlam, total + it, cuts, jnp.where(good | ~can_cut, rnn, rn), status
 
-        r0 = res(x)
-        x, r, rn, it, status = jax.lax.while_loop(cond, body, (x, r0, rnorm(r0), jnp.asarray(0), jnp.asarray(SUCCESSFUL)))
-        status = jnp.where((status == SUCCESSFUL) & (rn > tol), MAX_STEPS_REACHED, status)
-        return x, rn, it, status
+    init = (x0, jnp.zeros((n, n)), jnp.asarray(0.0), jnp.asarray(1.0 / solver.n_load_steps), jnp.asarray(0),
+            jnp.asarray(0), jnp.asarray(jnp.inf), jnp.asarray(SUCCESSFUL))
+    x, J, lam, _, total, _, rn, status = jax.lax.while_loop(step_cond, step_body, init)
+    return x, (status, total, rn, lam), J
 
-    def step(carry, lam):
-        x, total, status = carry
-        xn, rn, it, st = newton_at(x, lam)
-        keep = status == SUCCESSFUL
-        return (jnp.where(keep, xn, x), total + it, jnp.where(keep, st, status)), rn
 
-    lams = jnp.arange(1, solver.n_load_steps + 1) / solver.n_load_steps
-    (x, total, status), rns = jax.lax.scan(step, (x0, jnp.asarray(0), jnp.asarray(SUCCESSFUL)), lams)
-    return x, (status, total, rns[-1])
+def _influence_at(x, params, static):
+    """VLM influence assembled on the meshes deformed by x, at x's alpha."""
+    model, aero, flight = params[:3]
+    q, alpha = _split(x, static[0], flight.alpha)
+    return aero.influence(deformed_meshes(model, model.structure.to_full(q)), _flight_at(flight, alpha))
+
+
+def _with_influence(params, influence):
+    return params[:5] + (influence,)
+
+
+def _reassembled_residual(x, params, static):
+    """The residual with the influence assembled on the deformed shape itself: the
+    frozen-influence evaluation on its own mesh is the full VLM to rounding."""
+    return _residual(x, _with_influence(params, _influence_at(x, params, static)), static)
+
+
+def _refrozen(x0, params, static, solver: CoupledNewton):
+    """Outer passes: freeze the influence on the current deformed shape, solve the
+    frozen problem by `_newton`, re-assemble at the new state; stop when the
+    re-assembled residual is below the tolerance (so the state solves the full,
+    re-assembled residual)."""
+    scale = _scale(params, static, x0.shape[0])
+    floor = _tolerance_floor(params, scale)
+    rnorm = lambda r: jnp.max(jnp.abs(r / scale))
+    tol = lambda x: jnp.maximum(solver.rtol, floor * jnp.max(jnp.abs(x)))
+
+    def measure(x):
+        infl = _influence_at(x, params, static)
+        return infl, rnorm(_residual(x, _with_influence(params, infl), static))
+
+    def cond(c):
+        x, infl, J, rn, total, passes, status, lam = c
+        return (status == SUCCESSFUL) & (rn > tol(x)) & (passes < solver.max_passes)
+
+    def body(c):
+        x, infl, J, rn, total, passes, status, lam = c
+        # inexact inner solves: the re-assembly changes the residual by ~1e-3 of its
+        # size, so each pass need only go a little below what the next one will see
+        inner = jnp.maximum(solver.rtol, 1e-4 * rn)
+        xn, (st, it, rnn, lam), Jn = _newton(x, _with_influence(params, infl), static, solver, inner)
+        infl_n, rn_full = measure(xn)
+        return xn, infl_n, Jn, jnp.where(st == SUCCESSFUL, rn_full, rnn), total + it, passes + 1, st, lam
+
+    infl0, rn0 = measure(x0)
+    n = x0.shape[0]
+    init = (x0, infl0, jnp.zeros((n, n)), rn0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(SUCCESSFUL),
+            jnp.asarray(0.0))
+    x, _, J, rn, total, passes, status, lam = jax.lax.while_loop(cond, body, init)
+    status = jnp.where((status == SUCCESSFUL) & (rn > tol(x)), MAX_STEPS_REACHED, status)
+    return x, (status, total, rn, lam), J
 
 
 def _staggered(x0, params, static, solver: Staggered):
@@ -347,7 +524,7 @@ def _staggered(x0, params, static, solver: Staggered):
 
     x, rn, it, status = jax.lax.while_loop(cond, body, (x0, rnorm(res(x0)), jnp.asarray(0), jnp.asarray(SUCCESSFUL)))
     status = jnp.where((status == SUCCESSFUL) & (rn > solver.rtol), MAX_STEPS_REACHED, status)
-    return x, (status, it, rn)
+    return x, (status, it, rn, jnp.asarray(1.0)), _jacobian(x, params, static)
 
 
 # ----------------------------------------------------------------------------------
@@ -355,34 +532,61 @@ def _staggered(x0, params, static, solver: Staggered):
 
 
 @eqx.filter_custom_jvp
-def _equilibrium(params, x0, *, static, solver):
-    run = _newton if isinstance(solver, CoupledNewton) else _staggered
-    return run(jax.lax.stop_gradient(x0), params, static, solver)
+def _equilibrium(params, x0, *, static, solver, refrozen):
+    """x* and (status, iterations, residual, load fraction), and the coupled Jacobian
+    J(x*) (not differentiated: it only serves the implicit rule and the stability
+    check; with `refrozen`, the Jacobian of the last frozen pass)."""
+    if refrozen and isinstance(solver, CoupledNewton):
+        run = _refrozen
+    else:  # the staggered loop re-frozen: influence=None, assembled at every pass
+        run = _newton if isinstance(solver, CoupledNewton) else _staggered
+    x, stats, J = run(jax.lax.stop_gradient(x0), params, static, solver)
+    return x, stats, jax.lax.stop_gradient(J)
 
 
 @_equilibrium.def_jvp
-def _equilibrium_jvp(primals, tangents, *, static, solver):
+def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
     params, x0 = primals
     t_params, _ = tangents
-    x, stats = _equilibrium(params, x0, static=static, solver=solver)
+    x, stats, J = _equilibrium(params, x0, static=static, solver=solver, refrozen=refrozen)
+    res = _reassembled_residual if refrozen else _residual
     diff, nondiff = eqx.partition(params, eqx.is_inexact_array)
     if t_params is None:
         t_diff = jax.tree.map(jnp.zeros_like, diff)
     else:
         t_diff = jax.tree.map(lambda p, t: None if p is None else (jnp.zeros_like(p) if t is None else t),
                               diff, t_params, is_leaf=lambda v: v is None)
-    _, b = jax.jvp(lambda d: _residual(x, eqx.combine(d, nondiff), static), (diff,), (t_diff,))
-    J = _jacobian(x, params, static)
+    _, b = jax.jvp(lambda d: res(x, eqx.combine(d, nondiff), static), (diff,), (t_diff,))
+    # J(x*) comes from the forward solve's last evaluation: one LU of the small
+    # (structural DOFs + trim) system serves the tangent and, transposed, the adjoint.
     lu = jax.scipy.linalg.lu_factor(J)
-    dx = jax.lax.custom_linear_solve(
-        lambda v: J @ v,
-        -b,
-        solve=lambda _, rhs: jax.scipy.linalg.lu_solve(lu, rhs),
-        transpose_solve=lambda _, rhs: jax.scipy.linalg.lu_solve(lu, rhs, trans=1),
-    )
-    # Status and counts are integers, the residual norm is not differentiated.
-    zeros = (None, None, jnp.zeros_like(stats[2]))
-    return (x, stats), (dx, zeros)
+    if refrozen:
+        # J is the frozen-influence Jacobian; the re-assembled residual's Jacobian
+        # differs by the (small) influence derivative. Refine with its exact products
+        # (one JVP, or in reverse mode one VJP, through the assembly each):
+        # y <- y + J^-1 (rhs - J_full y), a contraction of ratio ~|J^-1 (J_full - J)|.
+        m = solver.adjoint_refinements
+        matvec = lambda v: jax.jvp(lambda y: res(y, params, static), (x,), (v,))[1]
+
+        def refine(op, rhs, trans):
+            y = jax.scipy.linalg.lu_solve(lu, rhs, trans=trans)
+            for _ in range(m):
+                y = y + jax.scipy.linalg.lu_solve(lu, rhs - op(y), trans=trans)
+            return y
+
+        dx = jax.lax.custom_linear_solve(matvec, -b, solve=lambda mv, rhs: refine(mv, rhs, 0),
+                                         transpose_solve=lambda vm, rhs: refine(vm, rhs, 1))
+    else:
+        dx = jax.lax.custom_linear_solve(
+            lambda v: J @ v,
+            -b,
+            solve=lambda _, rhs: jax.scipy.linalg.lu_solve(lu, rhs),
+            transpose_solve=lambda _, rhs: jax.scipy.linalg.lu_solve(lu, rhs, trans=1),
+        )
+    # Status and counts are integers; the residual norm, the load fraction and J are
+    # not differentiated.
+    zeros = (None, None, jnp.zeros_like(stats[2]), jnp.zeros_like(stats[3]))
+    return (x, stats, J), (dx, zeros, jnp.zeros_like(J))
 
 
 # ----------------------------------------------------------------------------------
@@ -418,24 +622,77 @@ def _influence(model, aero, flight, solver):
     return None
 
 
+def _refrozen_mode(aero, solver) -> bool:
+    return bool(getattr(solver, "refreeze", False)) and solver.frozen_influence and hasattr(aero, "influence")
+
+
+def _coupled_method(aero, solver):
+    """The aerodynamic method the coupled residual uses: with the frozen influence, the
+    linear Kutta-Joukowski forces (`near_field_induced=False`, see the module docstring:
+    the near-field forces of a frozen lattice miss a first-order term), else `aero`."""
+    if solver.frozen_influence and not _refrozen_mode(aero, solver) and getattr(aero, "near_field_induced", False):
+        return dataclasses.replace(aero, near_field_induced=False)
+    return aero
+
+
 @eqx.filter_jit
 def _solve_jit(model, aero, flight, dead, lift_target, alpha0, solver, throw):
     trim = lift_target is not None
     static = (trim, solver.nonlinear)
     lt = jnp.asarray(1.0) if lift_target is None else lift_target
-    influence = _influence(model, aero, flight, solver)
+    refrozen = _refrozen_mode(aero, solver)
+    aero = _coupled_method(aero, solver)
+    influence = None if refrozen else _influence(model, aero, flight, solver)
     params = (model, aero, flight, dead, lt, influence)
     n = model.structure.n_dof
     x0 = jnp.zeros(n + 1).at[-1].set(alpha0) if trim else jnp.zeros(n)
-    x, (status, it, rn) = _equilibrium(params, x0, static=static, solver=solver)
+    x, (status, it, rn, lam), J = _equilibrium(params, x0, static=static, solver=solver, refrozen=refrozen)
     status, it, rn = jax.lax.stop_gradient((status, it, rn))
+    q_inf = flight.dynamic_pressure
+    if solver.check_divergence:
+        # Linearised at the jig (one more Jacobian): beyond its q_D the Newton finds the
+        # unstable branch or runs away, and the runaway state's linearisation means
+        # nothing, so this check decides for a failed solve. At a converged state the
+        # linearisation there (J is at the load fraction lam: the dynamic pressure's,
+        # without trim) must be stable too.
+        p0 = jax.lax.stop_gradient(_with_influence(params, _influence_at(x0, params, static)) if refrozen else params)
+        _, J0 = _residual_and_jacobian(x0, p0, static)
+        q_div0 = _divergence_at(x0, p0, static, J0)
+        q_div_x = _divergence_at(jax.lax.stop_gradient(x), params, static, J) * (1.0 if trim else lam)
+        ok = status == SUCCESSFUL
+        q_div = jnp.where(ok, q_div_x, q_div0)
+        status = jnp.where((q_inf >= q_div0) | (ok & (q_inf >= q_div_x)), ABOVE_DIVERGENCE, status)
+    else:
+        q_div = jnp.asarray(jnp.nan)
+    if trim:
+        # not converged with the lift curve falling or alpha beyond 45 deg: out of reach
+        slope = J[-1, -1] * jnp.sign(lt)
+        lost = (status != SUCCESSFUL) & (status != ABOVE_DIVERGENCE) & ((slope <= 0) | (jnp.abs(x[-1]) > jnp.pi / 4))
+        status = jnp.where(lost, TRIM_UNREACHABLE, status)
     if throw:
         x = eqx.branched_error_if(x, status != SUCCESSFUL, status, RESULT_MESSAGES)
     q, alpha = _split(x, trim, flight.alpha)
     qn = model.structure.to_full(q)
     fl = _flight_at(flight, alpha)
+    # loads at the solution: the full VLM on the deformed meshes when re-frozen
     f_unused, loads = aero_nodal_loads(model, aero, fl, qn, influence)
-    return AeroelasticSolution(qn, alpha, loads, deformed_meshes(model, qn), status, it, rn)
+    return AeroelasticSolution(qn, alpha, loads, deformed_meshes(model, qn), status, it, rn, q_div, q_inf)
+
+
+def _divergence_at(x, params, static, J):
+    """Divergence dynamic pressure (Pa) of the fixed-alpha system linearised at x: with
+    K the structural tangent and E = J_s - K the load part of the coupled Jacobian's
+    structural block (aerodynamic stiffness, proportional to q, and follower loads),
+    q_D = q / mu_max, mu_max the largest positive real eigenvalue of -K^-1 E."""
+    n = params[0].structure.n_dof
+    K = jax.lax.stop_gradient(_internal_jacobian(x, params, static))[:n, :n]
+    E = jax.lax.stop_gradient(J)[:n, :n] - K
+    mu = jnp.linalg.eigvals(jnp.linalg.solve(K, -E))
+    tol = 1e-8 * jnp.maximum(jnp.max(jnp.abs(mu)), 1e-300)
+    real = (jnp.abs(mu.imag) <= tol) & (mu.real > tol)
+    mu_max = jnp.max(jnp.where(real, mu.real, 0.0))
+    q = params[2].dynamic_pressure
+    return jnp.where(mu_max > 0, q / jnp.where(mu_max > 0, mu_max, 1.0), jnp.inf)
 
 
 def solve_aeroelastic(

@@ -13,6 +13,18 @@ Aileron effectiveness (seed eq. 87): eta = C_l,delta(flexible) / C_l,delta(rigid
 the flexible derivative taken at the aeroelastic equilibrium by implicit
 differentiation (the total derivative, including the elastic twist the aileron
 causes); reversal is where eta crosses zero.
+
+Reversal, linearised (`reversal_dynamic_pressure`). About the jig at the flight's
+alpha, with K the structural tangent, Q and Q_d the aerodynamic loads per unit
+dynamic pressure and per unit state x / control deflection d (the same residual,
+by AD), and c_x, c_d the rolling-moment coefficient's derivatives: the elastic response
+to d at dynamic pressure q is (K - q Q) x_d = q Q_d, so
+
+    C_l,d flexible = c_d + q c_x (K - q Q)^-1 Q_d,     eta(q) = C_l,d flexible / c_d.
+
+eta = 0 is the generalised eigenproblem [[K, 0], [c_x, c_d]] v = q [[Q, Q_d], [0, 0]] v
+in v = (z, t) (z = q x_d / t): the reversal dynamic pressure q_R is its smallest
+positive real eigenvalue with t != 0 (`linear_aileron_effectiveness` evaluates eta(q)).
 """
 
 from __future__ import annotations
@@ -23,11 +35,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxwing.aerodynamics.interface import FlightState
+import scipy.linalg
+
+from jaxwing._checks import JaxwingInputError
 from jaxwing.coupling.equilibrium import (
     AeroelasticModel,
     CoupledNewton,
     _external,
     _internal_jacobian,
+    aero_nodal_loads,
     solve_aeroelastic,
 )
 from jaxwing.structures.loads import Loads
@@ -83,3 +99,73 @@ def aileron_effectiveness(model, aero, flight: FlightState, dead_loads: Loads, c
     flex = roll_moment_derivative(model, aero, flight, dead_loads, control, rigid=False, solver=solver)
     rig = roll_moment_derivative(model, aero, flight, dead_loads, control, rigid=True)
     return flex / rig
+
+
+@eqx.filter_jit
+def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control: int):
+    """K, Q, Q_d (per unit dynamic pressure), c_x, c_d at the jig (see module doc)."""
+    S = model.structure
+    zero = Loads.zeros(S)
+    static = (False, True)
+
+    def at(delta):
+        fl = eqx.tree_at(lambda f: f.control_deflections, flight,
+                         flight.control_deflections.at[control].set(delta))
+        return (model, aero, fl, zero, jnp.asarray(1.0), None)
+
+    d0 = flight.control_deflections[control]
+    x0 = jnp.zeros(S.n_dof)
+    K = _internal_jacobian(x0, at(d0), static)
+    ext = lambda x, d: _external(x, at(d), static)
+    Qx, Qd = jax.jacfwd(ext, argnums=(0, 1))(x0, d0)
+    cl = lambda x, d: aero_nodal_loads(model, aero, at(d)[2], S.to_full(x))[1].Cl
+    cx, cd = jax.grad(cl, argnums=(0, 1))(x0, d0)
+    q = flight.dynamic_pressure
+    return K, -Qx / q, -Qd / q, cx, cd
+
+
+def _roll_system(model, aero, flight, control):
+    if not 0 <= control < flight.control_deflections.shape[0]:
+        raise JaxwingInputError(f"control: index {control} outside the flight's "
+                                f"{flight.control_deflections.shape[0]} control deflections")
+    K, Q, Qd, cx, cd = (np.asarray(a) for a in _roll_matrices(model, aero, flight, control))
+    free = np.asarray(model.structure.fixed) == 0
+    K, Q = K[np.ix_(free, free)], Q[np.ix_(free, free)]
+    Qd, cx = Qd[free], cx[free]
+    if abs(float(cd)) == 0.0:
+        raise JaxwingInputError(f"control {control}: the rigid rolling-moment derivative is zero "
+                                "(no antisymmetric control on a full-span model?)")
+    return K, Q, Qd, cx, float(cd)
+
+
+def linear_aileron_effectiveness(model: AeroelasticModel, aero, flight: FlightState, dynamic_pressure,
+                                 control: int = 0) -> np.ndarray:
+    """eta(q) = C_l,d flexible / C_l,d rigid of the system linearised at the jig (see
+    the module docstring), for the dynamic pressures `dynamic_pressure` (Pa, scalar or
+    array; the flight state gives Mach, alpha and the other deflections). Host-side."""
+    K, Q, Qd, cx, cd = _roll_system(model, aero, flight, control)
+    qs = np.atleast_1d(np.asarray(dynamic_pressure, float))
+    eta = np.array([1.0 + q * cx @ np.linalg.solve(K - q * Q, Qd) / cd for q in qs])
+    return eta if np.ndim(dynamic_pressure) else eta[0]
+
+
+def reversal_dynamic_pressure(model: AeroelasticModel, aero, flight: FlightState, control: int = 0) -> float:
+    """Aileron reversal dynamic pressure q_R (Pa): the smallest positive q where the
+    linearised aileron effectiveness eta(q) (seed eq. 87) crosses zero, from the
+    generalised eigenproblem of the module docstring on the full mesh. `inf` when eta
+    has no positive root. Needs a control whose rigid rolling moment is non-zero (an
+    antisymmetric aileron on a full-span model). Not differentiable (host eigenproblem).
+    """
+    K, Q, Qd, cx, cd = _roll_system(model, aero, flight, control)
+    n = K.shape[0]
+    A = np.zeros((n + 1, n + 1))
+    B = np.zeros((n + 1, n + 1))
+    A[:n, :n], A[n, :n], A[n, n] = K, cx, cd
+    B[:n, :n], B[:n, n] = Q, Qd
+    w, V = scipy.linalg.eig(A, B)
+    with np.errstate(all="ignore"):
+        ok = np.isfinite(w) & (np.abs(w.imag) <= 1e-8 * np.abs(w)) & (w.real > 0)
+        # eigenvectors with t = 0 are divergence modes that do not roll
+        t = np.abs(V[n]) / np.maximum(np.max(np.abs(V), axis=0), 1e-300)
+    ok &= t > 1e-8
+    return float(w.real[ok].min()) if ok.any() else float("inf")

@@ -105,3 +105,18 @@ def nodal_loads(
     R_cot = 0.5 * jnp.einsum("jab,jbc->jac", jax.vmap(skew)(M), R)
     (f,) = vjp((F, R_cot))
     return f
+
+
+def twist_sections(mesh: SurfaceMesh, bmap: MeshBeamMap, twist: Float[Array, " ns1"]) -> SurfaceMesh:
+    """The mesh with every vertex station j rotated rigidly by `twist[j]` (rad) about
+    the local tangent of the station line (`bmap.axis_points`, in the direction of
+    increasing station index) through its elastic-axis point: an added jig twist,
+    nose-up positive for stations running toward +y (a right wing, or a full span from
+    the left tip). A design variable of the aerodynamic shape only: the beam and its
+    section frames stay as they are."""
+    x = bmap.axis_points
+    d = jnp.concatenate([x[1:2] - x[0:1], 0.5 * (x[2:] - x[:-2]), x[-1:] - x[-2:-1]])
+    t = d / jnp.linalg.norm(d, axis=-1, keepdims=True)
+    R = jax.vmap(exp_so3)(twist[:, None] * t)
+    moved = x[None] + jnp.einsum("jab,ijb->ija", R, mesh.vertices - x[None])
+    return eqx.tree_at(lambda m: m.vertices, mesh, moved)
