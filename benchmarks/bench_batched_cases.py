@@ -17,7 +17,11 @@ loop / batch, the Newton iterations per case (a batched `while_loop` runs every 
 until the slowest has converged, so the batch does max(iterations) x N work), and the
 largest difference between the two answers.
 
-    python benchmarks/bench_batched_cases.py [--cases N] [--reps R] [--quick]
+`--same-mach` batches the pull-up at N load factors instead (one Mach number: the frozen
+VLM influence and its LU are then shared by the batch, which is where vmap gains on a
+CPU; cases at different Mach numbers each assemble and factorise their own).
+
+    python benchmarks/bench_batched_cases.py [--cases N] [--reps R] [--quick] [--same-mach]
 """
 
 from __future__ import annotations
@@ -44,29 +48,35 @@ from jaxwing.parallel import shard_batch  # noqa: E402
 from jaxwing.structures.section import SEED_K_E, SEED_T_MIN, WingboxThicknesses  # noqa: E402
 
 
-def a320_cases(n_cases: int):
-    """(design model, stacked LoadCase of n_cases symmetric cases, thicknesses)."""
+def a320_cases(n_cases: int, same_mach: bool = False):
+    """(design model, stacked LoadCase of n_cases symmetric cases, thicknesses, aero,
+    names). `same_mach`: the pull-up at n_cases load factors from 1 to 2.5 (one flight
+    condition, so the batch shares one VLM influence matrix)."""
     ac = load_aircraft("a320_200")
     dm = build_design_model(ac)
     aero = default_aero()
     crit = [c for c in critical_load_cases(ac, lift_slope_function(dm, aero)) if c.symmetric]
-    cases = list(crit)
     pull = crit[0]
-    # More cases of the same wing: the pull-up at load factors between 1 and 2.5.
-    for n in np.linspace(1.0, 2.5, max(n_cases - len(crit), 0) + 2)[1:-1]:
-        cases.append(eqx.tree_at(lambda c: c.load_factor, pull, jnp.asarray(n)))
+    if same_mach:
+        cases = [eqx.tree_at(lambda c: c.load_factor, pull, jnp.asarray(n)) for n in np.linspace(1.0, 2.5, n_cases)]
+    else:
+        cases = list(crit)
+        # More cases of the same wing: the pull-up at load factors between 1 and 2.5.
+        for n in np.linspace(1.0, 2.5, max(n_cases - len(crit), 0) + 2)[1:-1]:
+            cases.append(eqx.tree_at(lambda c: c.load_factor, pull, jnp.asarray(n)))
     stacked = stack_load_cases(cases[:n_cases])
     t = WingboxThicknesses.uniform(jnp.full(dm.n_elements, 0.01), jnp.full(dm.n_elements, 0.01))
     return dm, stacked, t, aero, [c.name for c in cases[:n_cases]]
 
 
-def run(quick: bool = False, n_cases: int | None = None, reps: int | None = None) -> list:
+def run(quick: bool = False, n_cases: int | None = None, reps: int | None = None, same_mach: bool = False) -> list:
     """Rows: one case, the loop over N cases, the vmapped batch (and the sharded batch
-    with several devices); group "batched cases". quick: 4 cases, 2 repetitions."""
+    with several devices); group "batched cases". quick: 4 cases, 2 repetitions.
+    `same_mach`: the load-factor sweep at one flight condition instead."""
     n_cases = n_cases or (4 if quick else 8)
     reps = reps or (2 if quick else 5)
     warnings.simplefilter("ignore")  # Prandtl-Glauert above M 0.7: stated in the VLM docs
-    dm, stacked, t, aero, names = a320_cases(n_cases)
+    dm, stacked, t, aero, names = a320_cases(n_cases, same_mach)
     consts = (jnp.asarray(SEED_K_E), jnp.asarray(SEED_T_MIN), jnp.asarray(0.0))
 
     def one(case, dm, t, aero, consts):
@@ -80,7 +90,7 @@ def run(quick: bool = False, n_cases: int | None = None, reps: int | None = None
         return [single(c, dm, t, aero, consts) for c in cases]
 
     batched = eqx.filter_jit(eqx.filter_vmap(one, in_axes=(0, None, None, None, None)))
-    size = f"{n_cases} cases, A320 {dm.n_elements} el"
+    size = f"{n_cases} cases{' at one Mach' if same_mach else ''}, A320 {dm.n_elements} el"
     kw = dict(repeats=reps, group="batched cases", size=size)
     t1, _ = time_call("trimmed aeroelastic sizing step, one case", single, cases[0], dm, t, aero, consts, **kw)
     t1.size = f"A320 {dm.n_elements} el, 64 panels"
@@ -109,8 +119,10 @@ def main(argv=None):
     p.add_argument("--cases", type=int, default=8)
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--same-mach", action="store_true",
+                   help="the pull-up at N load factors (one flight condition) instead of the critical cases")
     a = p.parse_args(argv)
-    rows = run(a.quick, None if a.quick else a.cases, None if a.quick else a.reps)
+    rows = run(a.quick, None if a.quick else a.cases, None if a.quick else a.reps, a.same_mach)
     print_table(f"Batched trimmed load cases, backend {jax.default_backend()}, {len(jax.devices())} device(s)",
                 rows, {f"{r.name}: {k}": v for r in rows for k, v in r.notes.items()})
 
