@@ -221,8 +221,8 @@ def test_antisymmetric_case_on_a_half_model_is_refused(wing):
 
 def test_box_wing_and_c_wing_build_their_wing_chains():
     """Multi-surface files: the wing chain is designed (the first symmetric surface);
-    the box-wing's rear-wing end, joined to the fin by a ball joint in the file, is
-    pinned (translations fixed), the C-wing's upper tip surface stays free."""
+    the box-wing's rear-wing end, joined to the fin in the file, is clamped (the seed's
+    "double clamped" box-wing, 4.3.1), the C-wing's upper tip surface stays free."""
     from jaxwing.aircraft import load_aircraft
 
     box = build_design_model(load_aircraft("box_wing"))
@@ -230,7 +230,7 @@ def test_box_wing_and_c_wing_build_their_wing_chains():
     fixed = np.asarray(S.fixed).reshape(S.n_nodes, 6) > 0
     end = np.asarray(box.axis.nodes)[-1]
     assert end[1] == pytest.approx(0.362, abs=2e-3) and end[2] > 6.0  # the rear wing returns to the fin top
-    assert fixed[0].all() and fixed[-1, :3].all() and not fixed[-1, 3:].any()
+    assert fixed[0].all() and fixed[-1].all()
     assert not fixed[1:-1].any()
     cw = build_design_model(load_aircraft("c_wing"))
     assert cw.axis.nodes.shape[0] == cw.n_elements + 1 and float(np.asarray(cw.axis.nodes)[-1, 2]) > 5.0

@@ -13,7 +13,7 @@ Scope:
       by default the file's first symmetric surface. A box-wing or C-wing is one such
       surface folded into a chain (front wing, tip fin, rear wing); where the file
       joins it to another surface (`[[joints]]`, the box-wing's rear wing on the fin)
-      that node is supported, the other surface taken as rigid (`_joint_supports`);
+      that node is clamped, the other surface taken as rigid (`_joint_supports`);
       other surfaces (vertical tails) are not modelled;
       symmetric load cases. Antisymmetric cases (roll) run on the full-span model
       (`full_span=True`: left tip to right tip, clamped at the centre node); the
@@ -301,12 +301,13 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
 
 
 def _joint_supports(aircraft, name: str, axis: ElasticAxis):
-    """(node, kind) supports where the file joins surface `name` to another surface
-    (box-wing: the rear-wing end on the fin, [[joints]]). The other surface is not
-    modelled: it is taken as rigid, so a "rigid" joint clamps the node and a "ball"
-    joint pins it (translations fixed), on both sides of a full-span model. This is
-    the seed's box-wing idealisation, "double clamped and statically overdetermined"
-    (4.3.1), with the file's joint kind."""
+    """(node, "rigid") supports where the file joins surface `name` to another surface
+    (box-wing: the rear-wing end on the fin, [[joints]]), on both sides of a full-span
+    model. The other surface is not modelled: the node is clamped, the seed's box-wing
+    idealisation, "double clamped and statically overdetermined" (4.3.1), whatever the
+    file's joint kind. (The file's ball joint, from dAEDalusNXT, pinned instead: the
+    box-wing's 1 g cruise from the 10 mm start did not converge, NONFINITE after 98
+    Newton steps; clamped it designs: wing 36.8 t against the thesis's 27.7 t.)"""
     nodes = np.asarray(axis.nodes)
     r = axis.root_node
     out = []
@@ -325,7 +326,7 @@ def _joint_supports(aircraft, name: str, axis: ElasticAxis):
             i = int(np.argmin(np.abs(e - eta)))
             node = (r - i) if flip else (off + i)
             if node != r:
-                out.append((node, j.kind))
+                out.append((node, "rigid"))
     return out
 
 
