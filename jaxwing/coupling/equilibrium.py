@@ -480,7 +480,13 @@ def _refrozen(x0, params, static, solver: CoupledNewton):
     n = x0.shape[0]
     init = (x0, infl0, jnp.zeros((n, n)), rn0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(SUCCESSFUL),
             jnp.asarray(0.0))
-    x, _, J, rn, total, passes, status, lam = jax.lax.while_loop(cond, body, init)
+    x, infl, J, rn, total, passes, status, lam = jax.lax.while_loop(cond, body, init)
+    # The start already solves the full residual (e.g. an unloaded wing at alpha = 0):
+    # no pass ran, so J and the load fraction are still the placeholders; the adjoint
+    # and the divergence check need the Jacobian there, at the whole load.
+    J = jax.lax.cond(passes == 0, lambda: _residual_and_jacobian(x, _with_influence(params, infl), static)[1],
+                     lambda: J)
+    lam = jnp.where(passes == 0, 1.0, lam)
     status = jnp.where((status == SUCCESSFUL) & (rn > tol(x)), MAX_STEPS_REACHED, status)
     return x, (status, total, rn, lam), J
 
