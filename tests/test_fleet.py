@@ -29,6 +29,9 @@ import pytest
 from jaxwing.aircraft import load_aircraft
 from jaxwing.design.sizing import design_aircraft
 
+# End-to-end study of the whole self-design: run with `pytest -m slow` (README).
+pytestmark = pytest.mark.slow
+
 N_SPAN, N_CHORD, N_POINT_MASSES = 8, 4, 4
 FLEET = ("a320_200", "do728", "b747_100", "global_express")
 

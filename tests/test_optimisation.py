@@ -58,6 +58,7 @@ def test_ks_is_a_conservative_smooth_maximum():
     assert float(jnp.sum(w)) == pytest.approx(1.0) and np.all(np.isfinite(np.asarray(w)))
 
 
+@pytest.mark.slow
 def test_stress_constraints_are_zero_in_the_load_sized_walls_of_the_fully_stressed_design(problem, fully_stressed):
     # The seed's criteria as constraints must agree with the self-design's sizing rules:
     # every wall the merged design did not leave at minimum gauge is at its allowable in
@@ -78,6 +79,7 @@ def test_stress_constraints_are_zero_in_the_load_sized_walls_of_the_fully_stress
     assert float(ev.mass_kg) == pytest.approx(float(wing_mass(problem.half, t).wing_kg), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_gradients_of_objective_and_ks_constraints_match_central_differences(problem, fully_stressed):
     # d/ds of phi(z + s v) along a random direction v, against a Richardson-extrapolated
     # central difference (steps 2e-3 and 1e-3: truncation O(h^4); the Newton solves
@@ -105,6 +107,7 @@ def optimised(problem, fully_stressed):
     return res, lines
 
 
+@pytest.mark.slow
 def test_optimiser_is_no_heavier_than_the_fully_stressed_design_and_feasible(optimised, fully_stressed):
     res, lines = optimised
     # With the jig twist free and no cruise constraint the mass keeps falling slowly, so
@@ -125,6 +128,7 @@ def test_optimiser_is_no_heavier_than_the_fully_stressed_design_and_feasible(opt
     assert "feasible" in res.feasibility_report()
 
 
+@pytest.mark.slow
 def test_infeasible_problem_is_reported_and_no_design_claimed(problem, fully_stressed):
     # An allowable 1/200 of the real one: no wall up to its upper bound (10 % of the
     # box) can carry the loads.

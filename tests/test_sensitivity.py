@@ -13,6 +13,9 @@ from jaxwing.design.sizing import merged_design
 from jaxwing.loads.cases import critical_load_cases
 from jaxwing.optimisation.sensitivity import PARAMETER_NAMES, SizingMap
 
+# End-to-end study of the whole self-design: run with `pytest -m slow` (README).
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def sizing():
