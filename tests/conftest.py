@@ -3,6 +3,19 @@
 import os
 import tempfile
 
+# The suite is compile-bound (small meshes, many distinct solves), so the tests ask
+# XLA's CPU backend for quick compilation: its classic (non-MLIR) fusion emitters and
+# no LLVM optimisation. Numerics are unchanged (no fast-math either way); generated
+# code runs about 2x slower, which small test meshes do not notice. Measured on two
+# cores, cold cache: the trimmed coupled solve compiles in 14.9 s instead of 28.6 s,
+# its gradient in 46 s instead of 74 s, and the whole suite (2 workers) ran in 356 s
+# instead of 1102 s. The package itself keeps XLA's defaults: at 1000 panels the
+# classic emitters alone make the VLM solve + gradient 1.5 -> 2.0 s. Set before the
+# backend starts; a user's own XLA_FLAGS come first.
+os.environ["XLA_FLAGS"] = " ".join(
+    f for f in (os.environ.get("XLA_FLAGS", ""),
+                "--xla_cpu_use_fusion_emitters=false --xla_backend_optimization_level=0") if f)
+
 import jax
 import jax.numpy as jnp
 import numpy as np

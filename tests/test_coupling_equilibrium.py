@@ -222,11 +222,17 @@ def test_gradients_match_finite_differences_and_forward_mode():
         return sol.q[-1, 2] + 10.0 * sol.alpha
 
     p0 = jnp.array([1e6, 2e5, TARGET])
-    g = jax.grad(tip)(p0)
+    # jax.grad is linearize + transpose; doing the two steps by hand gives forward mode
+    # (the linear map) and reverse mode (its transpose, what jax.grad evaluates) from
+    # one compiled linearisation, and its primal serves the finite differences (test
+    # time: one compile of the differentiated solve instead of three).
+    _, forward = jax.linearize(tip, p0)
+    g = jax.linear_transpose(forward, p0)(1.0)[0]
     d = jnp.array([0.3, -0.5, 0.8]) * p0  # one forward-mode direction
-    np.testing.assert_allclose(jax.jvp(tip, (p0,), (d,))[1], jnp.dot(g, d), rtol=1e-10)
+    np.testing.assert_allclose(forward(d), jnp.dot(g, d), rtol=1e-10)
+    value = lambda p: jax.linearize(tip, p)[0]
     for i in range(3):
         h = 1e-4 * float(p0[i])
         e = jnp.eye(3)[i] * h
-        fd = (tip(p0 + e) - tip(p0 - e)) / (2 * h)
+        fd = (value(p0 + e) - value(p0 - e)) / (2 * h)
         assert abs(float(g[i]) - float(fd)) <= 1e-6 * abs(float(fd))
