@@ -133,6 +133,42 @@ def test_freezing_error_is_first_order_with_near_field_forces(deformation_study)
     assert abs(t_frozen[0] - t_full[0]) < 3e-3 * abs(t_full[0])
 
 
+def test_influence_with_circulation_differentiates_the_full_vlm_exactly():
+    """Built with `reference=` the influence also holds the circulation of its meshes,
+    and a solve linearised there adds the first-order change of the horseshoe geometry
+    (zero in value): its tangent along a random displacement of every vertex of two
+    surfaces (a bent and twisted symmetric wing with a deflected flap, a full-span tail
+    above it), with the near-field forces, M 0.5, a pitch rate, is the full
+    re-assembled VLM's to rounding (asserted 1e-10, measured 3e-15), where the plain
+    frozen tangent is 11 % off. Non-planar on purpose: a midpoint on the extension of a
+    neighbouring bound segment (a flat straight row) puts both paths' kernel derivative
+    at 0/0 under the core, which leaves ~1e-6 of rounding noise in either."""
+    rng = np.random.default_rng(0)
+    w = half_wing(flap=(0.6, 0.4, 0.9))
+    w = with_vertices(w, bend_twist(w.vertices, 0.3) + 0.02 * rng.normal(size=w.vertices.shape))
+    tail = wing(4.0, lambda e: 0.8 - 0.3 * e, lambda e: 6.0 + 0.2 * e, 2, 4, half=False)
+    tail = with_vertices(tail, tail.vertices + jnp.array([0.0, 0.0, 0.5]) + 0.02 * rng.normal(size=tail.vertices.shape))
+    f = flight_state(40.0, 1.1, alpha=np.deg2rad(4.0), mach=0.5, rates=(0.0, 0.05, 0.0),
+                     control_deflections=(np.deg2rad(5.0),))
+    method = VortexLattice()
+    infl = method.influence((w, tail), f, reference=REF)
+    assert infl.circulation.shape == (32,)
+    dirs = [jnp.asarray(rng.normal(size=m.vertices.shape)) for m in (w, tail)]
+
+    def loads(t, influence):
+        ms = tuple(with_vertices(m, m.vertices + t * d) for m, d in zip((w, tail), dirs))
+        out = method(ms, f, REF, influence=influence)
+        return jnp.concatenate([flat(out), out.strip_forces[1].ravel(), out.strip_moments[0].ravel()])
+
+    tangent = jax.jit(lambda i: jax.jvp(lambda t: loads(t, i), (0.0,), (1.0,)))
+    full, t_full = tangent(None)
+    lin, t_lin = tangent(infl)
+    _, t_frozen = tangent(eqx.tree_at(lambda i: i.circulation, infl, None))
+    assert rel_err(lin, full) < 1e-12
+    assert rel_err(t_lin, t_full) < 1e-10
+    assert rel_err(t_frozen, t_full) > 1e-2
+
+
 def test_influence_is_jit_able_inside_a_traced_function():
     """`influence` can be built inside a jitted function of the vertices (e.g. of a
     jig design variable); the frozen solve with it is then the full solve (1e-12)."""

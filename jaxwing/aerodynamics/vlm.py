@@ -258,6 +258,46 @@ def _velocity_components(X, geoms, symmetric, stretch, wake_dir, core, self_inde
     return [jnp.concatenate(ck, axis=1) * stretch[k] for k, ck in enumerate(comps)]
 
 
+def _surface_filaments(G):
+    """The filaments of one surface's horseshoes with circulations G (nc, ns), in
+    flattened edge-point indices (numpy, static): segments ia -> ib (the bound segments
+    first, then the side-edge segments (i, j) -> (i+1, j)) with strengths s, and wake
+    legs from il with strengths s_l. A side-edge segment carries the circulation
+    difference of its two neighbouring horseshoes summed over the rows ahead of it, a
+    wake leg that of the whole column."""
+    nc, ns = G.shape
+    node = np.arange((nc + 1) * (ns + 1)).reshape(nc + 1, ns + 1)
+    ia = np.concatenate([node[:-1, :-1].ravel(), node[:-1].ravel()])
+    ib = np.concatenate([node[:-1, 1:].ravel(), node[1:].ravel()])
+    Gp = jnp.pad(G, ((0, 0), (1, 1)))
+    E = jnp.cumsum(Gp[:, :-1] - Gp[:, 1:], axis=0)  # (nc, ns+1)
+    return ia, ib, node[-1], jnp.concatenate([G.reshape(-1), E.reshape(-1)]), E[-1]
+
+
+def _pair_wash(X, W, A, B, L, s, s_l, safe, own, sym, stretch, wake_dir, core):
+    """sum_i sum_f s_f W_i . v(X_i; filament f): physical points X and directions W
+    (C, 3), per-pair copies of the filament end points A, B (C, F, 3) and wake-leg
+    origins L (C, F_l, 3) (physical), mirror image with `sym`; pairs `own` (C, F) (a
+    bound midpoint and its own segment) masked, evaluated at `safe` (C, F, 3) so that
+    their (zero) derivatives stay finite."""
+    def one(Xs, Ws, own):
+        P = tuple(x[:, None] for x in _split(Xs))
+        Wp = tuple(x[:, None] for x in _split(Ws))
+        Pb, sb = P, s
+        if own is not None:
+            Pb = tuple(jnp.where(own, sf, p) for sf, p in zip(_split(safe * stretch), P))
+            sb = jnp.where(own, 0.0, s)
+        seg = vlm_kernels.segment_dot(Pb, _split(A * stretch), _split(B * stretch), Wp, core)
+        leg = vlm_kernels.semi_infinite_dot(P, _split(L * stretch), _split(wake_dir), Wp, core)
+        return jnp.sum(seg * sb) + jnp.sum(leg * s_l)
+
+    out = one(X * stretch, W * stretch, own)
+    if sym:  # W . R v(R X) = (R W) . v(R X)
+        mirror = jnp.asarray(_MIRROR)
+        out = out + one(X * stretch * mirror, W * stretch * mirror, None)
+    return out
+
+
 def _chunked(fn, arrays, chunk):
     """Apply `fn` to row-chunks of `arrays` (each (M, ...)) with `lax.map`, rematerialising
     each chunk in the backward pass; returns the rows concatenated, (M, ...)."""
@@ -321,6 +361,14 @@ class Influence(eqx.Module):
             row-major (chordwise, spanwise) within a surface.
         midpoint_velocity: (N, N, 3) the same at the bound midpoints, the own bound
             segment excluded; None when built with `near_field_induced=False`.
+        circulation: (N,) circulation (m^2/s) of the reference meshes in the build
+            flight state, or None. When present (`VortexLattice.influence(...,
+            reference=)`), the frozen solve adds the first-order change of the
+            horseshoe geometry with the deformation, matrix-free at this circulation
+            (zero in value): the derivatives of a solve at the reference meshes are then
+            those of the fully re-assembled VLM, at O(N^2) per tangent without an
+            N x N tangent matrix (`jaxwing.coupling.stability` uses it for the exact
+            aerodynamic stiffness).
         mach: the Mach number it was built for (solve refuses another one).
         wake_direction: (3,) unit wake direction it was built with (body axes).
         core_radius: vortex core radius it was built with, m.
@@ -337,6 +385,7 @@ class Influence(eqx.Module):
     shapes: tuple = eqx.field(static=True)
     symmetric: tuple = eqx.field(static=True)
     wake: str = eqx.field(static=True)
+    circulation: Float[Array, " N"] | None = None
 
 
 class VortexLattice(eqx.Module):
@@ -403,16 +452,26 @@ class VortexLattice(eqx.Module):
             sol = _solve_frozen(self, meshes, flight, reference, influence)
         return _check_solution(sol) if validate else sol
 
-    def influence(self, meshes, flight: FlightState, *, validate: bool = True) -> Influence:
+    def influence(self, meshes, flight: FlightState, *, reference: Reference | None = None,
+                  validate: bool = True) -> Influence:
         """Influence matrices of the horseshoes of `meshes` (the reference geometry) at
         the Mach number and wake direction of `flight`; pass the result to `solve` or
         `__call__` to evaluate deformed meshes without re-assembly. Cost: the assembly of
         a standard solve (twice with `near_field_induced`), memory 2 * 3 N^2 float64.
-        `validate`: as in `solve`."""
+
+        With `reference` (whose point the body rates refer to) it also holds the
+        circulation of `meshes` in `flight` (`Influence.circulation`), so that solves
+        linearised at `meshes` (jvp, jacfwd, grad there) differentiate the re-assembled
+        VLM exactly. `validate`: as in `solve`."""
         meshes = tuple(meshes) if isinstance(meshes, (tuple, list)) else (meshes,)
         if validate:
             meshes, flight = _validate_meshes_flight(self, meshes, flight)
-        return _influence(self, meshes, flight)
+            if reference is not None:
+                meshes, flight, reference = _validate(self, meshes, flight, reference)
+        influence = _influence(self, meshes, flight)
+        if reference is not None:
+            influence = _with_circulation(self, meshes, flight, reference, influence)
+        return influence
 
     def check_inputs(self, meshes, flight: FlightState):
         """The checks of `solve` on meshes and flight state (shapes, finite values,
@@ -678,6 +737,16 @@ def _influence(method: VortexLattice, meshes, flight: FlightState) -> Influence:
                      tuple(m.shape for m in meshes), fr.symmetric, method.wake)
 
 
+@eqx.filter_jit
+def _with_circulation(method: VortexLattice, meshes, flight: FlightState, reference: Reference,
+                      influence: Influence) -> Influence:
+    """`influence` with the circulation of its own meshes in `flight` (its frozen solve
+    on them is the full one; no tangent flows into the stored circulation)."""
+    gammas = _solve_frozen(method, meshes, flight, reference, influence).gamma
+    gamma = jax.lax.stop_gradient(jnp.concatenate([g.reshape(-1) for g in gammas]))
+    return eqx.tree_at(lambda i: i.circulation, influence, gamma, is_leaf=lambda x: x is None)
+
+
 def _check_influence(method: VortexLattice, influence, meshes, flight: FlightState) -> Influence:
     """Refuse an `Influence` built for other meshes, another wake model, Mach number or
     core radius; returns `influence` (with the run-time checks in the graph under jit)."""
@@ -702,6 +771,8 @@ def _check_influence(method: VortexLattice, influence, meshes, flight: FlightSta
         x = getattr(influence, name)
         if x is not None and jnp.shape(x) != (n, n, 3):
             raise JaxwingInputError(f"influence.{name}: expected shape {(n, n, 3)}, got {jnp.shape(x)}")
+    if influence.circulation is not None and jnp.shape(influence.circulation) != (n,):
+        raise JaxwingInputError(f"influence.circulation: expected shape {(n,)}, got {jnp.shape(influence.circulation)}")
     msg_m = "flight.mach: differs from the Mach number the influence was built for (rebuild it)"
     msg_c = "method.core_radius: differs from the core radius the influence was built with"
     mach, core = flight.mach, method.core_radius
@@ -741,15 +812,67 @@ def _solve_frozen(method: VortexLattice, meshes, flight: FlightState, reference:
     fr = _frame(method, meshes, flight)  # geometry of the (deformed) meshes: normals, dl, points
     coll, normals = _cat(fr.geoms, "collocation"), _cat(fr.geoms, "normals")
     rhs = -jnp.sum(_onset(flight, reference, fr.v_inf, coll) * normals, axis=-1)
+    geometry_change = _geometry_change(method, fr, influence)
+    if geometry_change is not None:  # (A(X) - A(X0)) gamma0, to first order: zero in value
+        rhs = rhs - geometry_change(lambda g: _cat(g, "collocation"), jax.lax.stop_gradient(normals))
     gamma, A = _frozen_gamma(influence.collocation_velocity, normals, rhs)
     g0 = jax.lax.stop_gradient(gamma)  # a diagnostic: no tangent
     residual = jnp.max(jnp.abs(A @ g0 - jax.lax.stop_gradient(rhs))) / jnp.maximum(
         jnp.max(jnp.abs(jax.lax.stop_gradient(rhs))), 1e-300)
     if method.near_field_induced:
         v_ind = jnp.einsum("ijk,j->ik", influence.midpoint_velocity, gamma)
+        if geometry_change is not None:  # (V_m(X) - V_m(X0)) gamma0, per component
+            mid = lambda g: _cat(g, "midpoints")
+            v_ind = v_ind + jnp.stack([geometry_change(mid, jnp.broadcast_to(e, coll.shape), self_index=True)
+                                       for e in jnp.eye(3)], axis=-1)
     else:
         v_ind = jnp.zeros_like(coll)
     return _finish(meshes, fr, flight, reference, gamma, v_ind, residual)
+
+
+def _geometry_change(method: VortexLattice, fr: _Frame, influence: Influence):
+    """None without `influence.circulation`; else `change(points, W, self_index=False)`,
+    (C,): W . (v(X) - v(X0)) to first order at the points X = `points(geoms)` (C, 3), v
+    the velocity of the lattice with the influence's circulation, X0 = X held constant:
+    zero in value, its tangent the change of the horseshoe geometry that the frozen
+    matrices leave out.
+
+    Linear in the displacements of the points and of the lattice nodes, with the
+    coefficients (the derivative of every point-filament pair) from one reverse pass
+    over the pairs; a tangent then costs a (C, nodes) contraction, so the forward-mode
+    Jacobian w.r.t. many structural DOFs does not repeat the O(N^2) kernel work per
+    direction. Memory: 6 C x filaments floats per surface (fine for design meshes)."""
+    if influence.circulation is None:
+        return None
+    sizes = np.cumsum([g.areas.size for g in fr.geoms])[:-1]
+    gammas = [gk.reshape(g.areas.shape) for gk, g in zip(jnp.split(influence.circulation, sizes), fr.geoms)]
+    sg = jax.lax.stop_gradient
+
+    def change(points, W, self_index=False):
+        X = points(fr.geoms)
+        X0, W, C = sg(X), sg(W), X.shape[0]
+        out, offset = 0.0, 0
+        for g, G, sym in zip(fr.geoms, gammas, fr.symmetric):
+            ia, ib, il, s, s_l = _surface_filaments(G)
+            E = g.edge_points.reshape(-1, 3)
+            E0 = sg(E)
+            n_b = g.areas.size
+            own, safe = None, None
+            if self_index:
+                f_own = np.where(np.arange(ia.size) < n_b, offset + np.arange(ia.size), -2)
+                own = np.arange(C)[:, None] == f_own[None]
+                safe = jnp.pad(sg(g.collocation).reshape(-1, 3), ((0, ia.size - n_b), (0, 0)))[None]
+            per_pair = lambda idx: jnp.broadcast_to(E0[idx][None], (C, idx.size, 3))
+            dX, dA, dB, dL = jax.grad(_pair_wash, argnums=(0, 2, 3, 4))(
+                X0, W, per_pair(ia), per_pair(ib), per_pair(il), sg(s), sg(s_l), safe, own, sym, fr.stretch,
+                fr.wake_dir_stretched, method.core_radius)
+            dE = jnp.zeros((C,) + E.shape, E.dtype).at[:, ia].add(dA).at[:, ib].add(dB).at[:, il].add(dL)
+            # point i moves: its own row only; lattice node k moves: every point
+            out = out + jnp.sum(dX * (X - X0), axis=-1) + jnp.einsum("ckj,kj->c", dE, E - E0)
+            offset += n_b
+        return out
+
+    return change
 
 
 # ------------------------------------------------------------------------ Trefftz plane

@@ -5,7 +5,10 @@ coupled stiffness is K - q_inf Q, with K the structural tangent and
 Q = (1/q_inf) d(P^T F_aero)/dq the aerodynamic stiffness per unit dynamic pressure,
 both from the same residual that `jaxwing.coupling.equilibrium` solves (Q by
 forward-mode AD through the aerodynamic method on the deformed mesh, for the full
-mesh: not only a representative section as the seed had to). Divergence is the
+mesh: not only a representative section as the seed had to; for the VLM through the
+influence of that mesh with its circulation, `VortexLattice.influence(...,
+reference=)`, which differentiates the re-assembled lattice exactly at a tenth of the
+cost). Divergence is the
 smallest positive real q_D with det(K - q_D Q) = 0, i.e. 1/q_D is the largest
 positive real eigenvalue of K^{-1} Q.
 
@@ -44,14 +47,28 @@ from jaxwing.coupling.equilibrium import (
     _external,
     _internal_jacobian,
     aero_nodal_loads,
+    deformed_meshes,
     solve_aeroelastic,
 )
 from jaxwing.structures.loads import Loads
 
 
+def _linearised_influence(model: AeroelasticModel, aero, flight: FlightState, q_red):
+    """The VLM influence of the meshes deformed by q_red, with their circulation
+    (`VortexLattice.influence(..., reference=)`): solves linearised there by forward-mode
+    AD differentiate the re-assembled VLM exactly, at O(N^2) per direction instead of
+    an N x N tangent matrix (A320 half model, 102 DOFs and 64 panels: 270 -> 10 ms for
+    the aerodynamic stiffness). None for a method without an influence (lifting line)."""
+    if not hasattr(aero, "influence"):
+        return None
+    meshes = deformed_meshes(model, model.structure.to_full(q_red))
+    return aero.influence(meshes, flight, reference=model.reference, validate=False)
+
+
 @eqx.filter_jit
 def _stiffness_matrices(model: AeroelasticModel, aero, flight: FlightState, q_red):
-    params = (model, aero, flight, Loads.zeros(model.structure), jnp.asarray(1.0), None)
+    influence = _linearised_influence(model, aero, flight, q_red)
+    params = (model, aero, flight, Loads.zeros(model.structure), jnp.asarray(1.0), influence)
     static = (False, True)
     K = _internal_jacobian(q_red, params, static)
     # _external = -(P^T F); its Jacobian is -dF/dq; Q = dF/dq / q_inf.
@@ -120,9 +137,11 @@ def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control: 
     d0 = flight.control_deflections[control]
     x0 = jnp.zeros(S.n_dof)
     K = _internal_jacobian(x0, at(d0), static)
-    ext = lambda x, d: _external(x, at(d), static)
+    # a control deflection turns panel normals only, which the frozen path takes as given
+    influence = _linearised_influence(model, aero, flight, x0)
+    ext = lambda x, d: _external(x, at(d)[:5] + (influence,), static)
     Qx, Qd = jax.jacfwd(ext, argnums=(0, 1))(x0, d0)
-    cl = lambda x, d: aero_nodal_loads(model, aero, at(d)[2], S.to_full(x))[1].Cl
+    cl = lambda x, d: aero_nodal_loads(model, aero, at(d)[2], S.to_full(x), influence)[1].Cl
     cx, cd = jax.grad(cl, argnums=(0, 1))(x0, d0)
     q = flight.dynamic_pressure
     return K, -Qx / q, -Qd / q, cx, cd
