@@ -863,9 +863,11 @@ def _geometry_change(method: VortexLattice, fr: _Frame, influence: Influence):
                 own = np.arange(C)[:, None] == f_own[None]
                 safe = jnp.pad(sg(g.collocation).reshape(-1, 3), ((0, ia.size - n_b), (0, 0)))[None]
             per_pair = lambda idx: jnp.broadcast_to(E0[idx][None], (C, idx.size, 3))
+            # constant coefficients (no tangent reaches them: a batched tangent here
+            # would batch the whole pass over the pairs)
             dX, dA, dB, dL = jax.grad(_pair_wash, argnums=(0, 2, 3, 4))(
-                X0, W, per_pair(ia), per_pair(ib), per_pair(il), sg(s), sg(s_l), safe, own, sym, fr.stretch,
-                fr.wake_dir_stretched, method.core_radius)
+                X0, W, per_pair(ia), per_pair(ib), per_pair(il), sg(s), sg(s_l), safe, own, sym, sg(fr.stretch),
+                sg(fr.wake_dir_stretched), sg(method.core_radius))
             dE = jnp.zeros((C,) + E.shape, E.dtype).at[:, ia].add(dA).at[:, ib].add(dB).at[:, il].add(dL)
             # point i moves: its own row only; lattice node k moves: every point
             out = out + jnp.sum(dX * (X - X0), axis=-1) + jnp.einsum("ckj,kj->c", dE, E - E0)

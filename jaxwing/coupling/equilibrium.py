@@ -142,7 +142,14 @@ class CoupledNewton(eqx.Module):
     the frozen influence, re-assemble it on the trial shape of every iteration, so the
     solved residual is the fully re-assembled one; the derivatives then refine the
     frozen-Jacobian solve
-    `adjoint_refinements` times with exact products of the re-assembled residual."""
+    `adjoint_refinements` times with exact products of the re-assembled residual.
+    `lattice_derivative`: with `refreeze`, the Jacobian of every iteration also carries
+    the change of the lattice geometry with the deformation (the influence with its
+    circulation, `VortexLattice.influence(..., reference=)`), which makes its
+    structural block the exact Jacobian of the re-assembled residual (Newton then
+    converges quadratically, and the divergence check linearises the full VLM); it
+    costs one reverse pass over the point-filament pairs per iteration and memory of
+    about 50 floats per pair (design meshes: yes; 1000 panels: measure)."""
 
     rtol: float = eqx.field(static=True, default=1e-9)
     max_steps: int = eqx.field(static=True, default=20)
@@ -154,6 +161,7 @@ class CoupledNewton(eqx.Module):
     refreeze: bool = eqx.field(static=True, default=True)
     check_divergence: bool = eqx.field(static=True, default=True)
     adjoint_refinements: int = eqx.field(static=True, default=3)
+    lattice_derivative: bool = eqx.field(static=True, default=False)
 
 
 class Staggered(eqx.Module):
@@ -351,13 +359,14 @@ def _residual_and_jacobian(x, p, static):
     return _internal(x, p, static) + r_ext, (K + jac_ext, K)
 
 
-def _evaluator(static, refrozen):
+def _evaluator(static, refrozen, lattice_derivative=False):
     """(x, params) -> (r(x), (J(x), K(x))) (`_residual_and_jacobian`). `refrozen`: the VLM influence is assembled on the
     meshes deformed by x itself (at x's alpha) and frozen for J, so r is the fully
     re-assembled residual and J its Jacobian without the influence derivative (the
     aerodynamic stiffness of the lattice at that shape, ~1e-3 relative to J)."""
     if refrozen:
-        return lambda x, p: _residual_and_jacobian(x, _with_influence(p, _influence_at(x, p, static)), static)
+        return lambda x, p: _residual_and_jacobian(
+            x, _with_influence(p, _influence_at(x, p, static, lattice_derivative)), static)
     return lambda x, p: _residual_and_jacobian(x, p, static)
 
 
@@ -459,12 +468,14 @@ def _newton(x0, params, static, solver: CoupledNewton, evaluate=None):
     return x, (status, total, rn, lam, lam0), (J, J0)
 
 
-def _influence_at(x, params, static):
-    """VLM influence assembled on the meshes deformed by x, at x's alpha."""
+def _influence_at(x, params, static, lattice_derivative=False):
+    """VLM influence assembled on the meshes deformed by x, at x's alpha; with
+    `lattice_derivative` also with their circulation, so that derivatives at x include
+    the change of the lattice geometry (`VortexLattice.influence(..., reference=)`)."""
     model, aero, flight = params[:3]
     q, alpha = _split(x, static[0], flight.alpha)
     return aero.influence(deformed_meshes(model, model.structure.to_full(q)), _flight_at(flight, alpha),
-                          validate=False)
+                          reference=model.reference if lattice_derivative else None, validate=False)
 
 
 def _with_influence(params, influence):
@@ -533,7 +544,8 @@ def _equilibrium(params, x0, *, static, solver, refrozen):
     derivative, see `_evaluator`)."""
     x0 = jax.lax.stop_gradient(x0)
     if isinstance(solver, CoupledNewton):
-        x, stats, Js = _newton(x0, params, static, solver, _evaluator(static, refrozen))
+        x, stats, Js = _newton(x0, params, static, solver,
+                               _evaluator(static, refrozen, refrozen and solver.lattice_derivative))
     else:  # the staggered loop re-frozen: influence=None, assembled at every pass
         x, stats, Js = _staggered(x0, params, static, solver)
     return x, stats, jax.lax.stop_gradient(Js)
