@@ -13,6 +13,9 @@ gradient/forward ratio of the step (d wingbox mass of the next iterate / d skins
 through the implicit equilibrium).
 
     python benchmarks/bench_design.py [AIRCRAFT] [--n-span N] [--repeats R] [--quick]
+
+`--quick` (what `run_all.py --quick` runs): the two single-case steps and the merged
+design case by case only (no vmapped batch, no gradient; see `run`).
 """
 
 from __future__ import annotations
@@ -76,6 +79,20 @@ def run(quick: bool = False, aircraft: str = "a320_200", n_span: int | None = No
                             group="design", size=size)
         tm.notes["newton_iterations"] = int(out[5][1])
         rows.append(tm)
+    if quick:
+        # the number users wait for: one whole critical design, compiled (warm). The
+        # vmapped batch is left out here: on two CPU cores it has deadlocked XLA's
+        # intra-op thread pool (0 % CPU for minutes, seen again in run_all --quick at
+        # 238eeac), which would stop the whole benchmark run.
+        merged_design(half, cases, aero, full_model=full)  # warm-up
+        t0 = time.perf_counter()
+        md = merged_design(half, cases, aero, full_model=full)
+        dt = time.perf_counter() - t0
+        rows.append(Timing("merged design, case by case (warm)", 0.0, dt, dt, dt, 1, group="design", size=size,
+                           notes={"wingbox_kg": float(md.mass.wingbox_kg),
+                                  "sizing_iterations": [r.iterations for r in md.case_results],
+                                  "refinement_passes": md.refinement_passes}))
+        return rows
     stacked = stack_load_cases(cases)
     tt = WingboxThicknesses(*(jnp.broadcast_to(a, (len(cases), full.n_elements)) for a in
                               (jnp.full(full.n_elements, 0.01),) * 4))
@@ -89,28 +106,27 @@ def run(quick: bool = False, aircraft: str = "a320_200", n_span: int | None = No
     tm.notes["newton_iterations"] = np.asarray(out[5][1]).tolist()
     rows.append(tm)
 
-    if not quick:
-        def next_mass(skin):  # wingbox mass of the next sizing iterate
-            t = WingboxThicknesses(skin, skin, jnp.full_like(skin, 0.01), jnp.full_like(skin, 0.01))
-            t_new = step_half(t)[0]
-            return wing_mass(half, WingboxThicknesses.uniform(t_new.upper_skin, t_new.front_spar)).wingbox_kg
+    def next_mass(skin):  # wingbox mass of the next sizing iterate
+        t = WingboxThicknesses(skin, skin, jnp.full_like(skin, 0.01), jnp.full_like(skin, 0.01))
+        t_new = step_half(t)[0]
+        return wing_mass(half, WingboxThicknesses.uniform(t_new.upper_skin, t_new.front_spar)).wingbox_kg
 
-        tg, _ = time_call("gradient of next-iterate mass w.r.t. skins", jax.jit(jax.grad(next_mass)),
-                          jnp.full(half.n_elements, 0.01), repeats=repeats, group="design", size=size)
-        tf, _ = time_call("next-iterate mass (forward)", jax.jit(next_mass), jnp.full(half.n_elements, 0.01),
-                          repeats=repeats, group="design", size=size)
-        tg.notes["gradient_over_forward"] = tg.median_s / tf.median_s
-        rows += [tf, tg]
-        for batched in (False, True):
-            merged_design(half, cases, aero, full_model=full, batched=batched)  # warm-up (compiled above)
-            t0 = time.perf_counter()
-            md = merged_design(half, cases, aero, full_model=full, batched=batched)
-            dt = time.perf_counter() - t0
-            rows.append(Timing(f"merged design, {'batched' if batched else 'case by case'} (warm)", 0.0, dt, dt, dt, 1,
-                               group="design", size=size,
-                               notes={"wingbox_kg": float(md.mass.wingbox_kg),
-                                      "sizing_iterations": [r.iterations for r in md.case_results],
-                                      "refinement_passes": md.refinement_passes}))
+    tg, _ = time_call("gradient of next-iterate mass w.r.t. skins", jax.jit(jax.grad(next_mass)),
+                      jnp.full(half.n_elements, 0.01), repeats=repeats, group="design", size=size)
+    tf, _ = time_call("next-iterate mass (forward)", jax.jit(next_mass), jnp.full(half.n_elements, 0.01),
+                      repeats=repeats, group="design", size=size)
+    tg.notes["gradient_over_forward"] = tg.median_s / tf.median_s
+    rows += [tf, tg]
+    for batched in (False, True):
+        merged_design(half, cases, aero, full_model=full, batched=batched)  # warm-up (compiled above)
+        t0 = time.perf_counter()
+        md = merged_design(half, cases, aero, full_model=full, batched=batched)
+        dt = time.perf_counter() - t0
+        rows.append(Timing(f"merged design, {'batched' if batched else 'case by case'} (warm)", 0.0, dt, dt, dt, 1,
+                           group="design", size=size,
+                           notes={"wingbox_kg": float(md.mass.wingbox_kg),
+                                  "sizing_iterations": [r.iterations for r in md.case_results],
+                                  "refinement_passes": md.refinement_passes}))
     return rows
 
 
