@@ -167,6 +167,11 @@ def test_influence_with_circulation_differentiates_the_full_vlm_exactly():
     assert rel_err(lin, full) < 1e-12
     assert rel_err(t_lin, t_full) < 1e-10
     assert rel_err(t_frozen, t_full) > 1e-2
+    # and against central differences of the full re-assembled solve (h = 1e-5 m on
+    # standard-normal vertex directions; measured 1.2e-8, asserted 1e-6)
+    value = jax.jit(lambda t: loads(t, None))
+    fd = (value(1e-5) - value(-1e-5)) / 2e-5
+    assert rel_err(t_lin, fd) < 1e-6
 
 
 def test_influence_is_jit_able_inside_a_traced_function():
