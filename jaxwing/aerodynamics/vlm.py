@@ -366,9 +366,11 @@ class Influence(eqx.Module):
             reference=)`), the frozen solve adds the first-order change of the
             horseshoe geometry with the deformation, matrix-free at this circulation
             (zero in value): the derivatives of a solve at the reference meshes are then
-            those of the fully re-assembled VLM, at O(N^2) per tangent without an
-            N x N tangent matrix (`jaxwing.coupling.stability` uses it for the exact
-            aerodynamic stiffness).
+            those of the fully re-assembled VLM w.r.t. the mesh geometry (the wake
+            direction's change with alpha stays frozen). The coefficients cost one
+            O(N^2) pass over the point-filament pairs per solve, a tangent one
+            contraction over the lattice nodes (`jaxwing.coupling.stability` uses it
+            for the exact aerodynamic stiffness).
         mach: the Mach number it was built for (solve refuses another one).
         wake_direction: (3,) unit wake direction it was built with (body axes).
         core_radius: vortex core radius it was built with, m.
@@ -841,7 +843,9 @@ def _geometry_change(method: VortexLattice, fr: _Frame, influence: Influence):
     coefficients (the derivative of every point-filament pair) from one reverse pass
     over the pairs; a tangent then costs a (C, nodes) contraction, so the forward-mode
     Jacobian w.r.t. many structural DOFs does not repeat the O(N^2) kernel work per
-    direction. Memory: 6 C x filaments floats per surface (fine for design meshes)."""
+    direction. Memory: about a dozen floats per point-filament pair (the per-pair end
+    point copies and their derivatives) plus 3 C x nodes (fine for design meshes; at
+    1000 panels some hundred MB). The three midpoint components take one pass each."""
     if influence.circulation is None:
         return None
     sizes = np.cumsum([g.areas.size for g in fr.geoms])[:-1]

@@ -146,10 +146,12 @@ class CoupledNewton(eqx.Module):
     `lattice_derivative`: with `refreeze`, the Jacobian of every iteration also carries
     the change of the lattice geometry with the deformation (the influence with its
     circulation, `VortexLattice.influence(..., reference=)`), which makes its
-    structural block the exact Jacobian of the re-assembled residual (Newton then
-    converges quadratically, and the divergence check linearises the full VLM); it
-    costs one reverse pass over the point-filament pairs per iteration and memory of
-    about 50 floats per pair (design meshes: yes; 1000 panels: measure)."""
+    structural block the exact Jacobian of the re-assembled residual (the alpha
+    column still misses the frozen wake direction's change), so the divergence check
+    linearises the full VLM; it costs one reverse pass over the point-filament pairs
+    per iteration and about a dozen floats per pair. Measured on the A320 design
+    meshes: the same 5 iterations at rtol 1e-7, 77 -> 140 ms per solve; 1000 panels
+    not measured."""
 
     rtol: float = eqx.field(static=True, default=1e-9)
     max_steps: int = eqx.field(static=True, default=20)
