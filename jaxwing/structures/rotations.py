@@ -12,6 +12,7 @@ angle, and the closed form is evaluated on a *safe* substitute argument there (t
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 # Below these squared angles the Taylor series (truncated as below) is exact to
@@ -20,17 +21,29 @@ from jaxtyping import Array, Float
 _EXP_SMALL = 1e-2  # theta^2
 _LOG_SMALL = 1e-3  # sin(theta)^2
 
+# skew(v)_ij = -eps_ijk v_k (Levi-Civita). One contraction instead of nine scalar
+# gathers and a stack: the element Hessian differentiates these maps twice, and each
+# gathered entry then became a dozen small primitives (compile time); the products
+# with 0 and +-1 are exact, so the values are unchanged.
+_EPS = -np.array([[[(i - j) * (j - k) * (k - i) / 2 for k in range(3)] for j in range(3)] for i in range(3)])
+
+
+def _poly(x, coeffs):
+    """sum_k coeffs[k] x^k by Horner's rule (fewer primitives than the powers)."""
+    out = coeffs[-1]
+    for c in reversed(coeffs[:-1]):
+        out = c + x * out
+    return out
+
 
 def skew(v: Float[Array, " 3"]) -> Float[Array, "3 3"]:
     """The cross-product matrix: `skew(a) @ b == cross(a, b)`."""
-    x, y, z = v[0], v[1], v[2]
-    o = jnp.zeros_like(x)
-    return jnp.array([[o, -z, y], [z, o, -x], [-y, x, o]])
+    return jnp.einsum("ijk,...k->...ij", jnp.asarray(_EPS, v.dtype), v)
 
 
 def vee(S: Float[Array, "3 3"]) -> Float[Array, " 3"]:
     """Axial vector of the skew part of S: inverse of `skew` on skew matrices."""
-    return 0.5 * jnp.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
+    return 0.5 * jnp.einsum("ijk,...ij->...k", jnp.asarray(_EPS, S.dtype), S)
 
 
 def exp_so3(psi: Float[Array, " 3"]) -> Float[Array, "3 3"]:
@@ -43,8 +56,8 @@ def exp_so3(psi: Float[Array, " 3"]) -> Float[Array, "3 3"]:
     a_big = jnp.sin(t) / t
     b_big = (1.0 - jnp.cos(t)) / t2s
     # sin(t)/t and (1-cos t)/t^2 as series in t^2 (to t^8)
-    a_small = 1.0 - t2 / 6.0 + t2**2 / 120.0 - t2**3 / 5040.0 + t2**4 / 362880.0
-    b_small = 0.5 - t2 / 24.0 + t2**2 / 720.0 - t2**3 / 40320.0 + t2**4 / 3628800.0
+    a_small = _poly(t2, (1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0))
+    b_small = _poly(t2, (0.5, -1.0 / 24.0, 1.0 / 720.0, -1.0 / 40320.0, 1.0 / 3628800.0))
     a = jnp.where(small, a_small, a_big)
     b = jnp.where(small, b_small, b_big)
     K = skew(psi)
@@ -66,14 +79,7 @@ def log_so3(R: Float[Array, "3 3"]) -> Float[Array, " 3"]:
     s = jnp.sqrt(s2s)
     f_big = jnp.arctan2(s, c) / s
     # asin(s)/s as a series in s^2 (valid where cos t > 0)
-    f_small = (
-        1.0
-        + s2 / 6.0
-        + 3.0 * s2**2 / 40.0
-        + 5.0 * s2**3 / 112.0
-        + 35.0 * s2**4 / 1152.0
-        + 63.0 * s2**5 / 2816.0
-    )
+    f_small = _poly(s2, (1.0, 1.0 / 6.0, 3.0 / 40.0, 5.0 / 112.0, 35.0 / 1152.0, 63.0 / 2816.0))
     return jnp.where(small, f_small, f_big) * v
 
 
