@@ -83,13 +83,13 @@ def main(argv=None):
         dl = dead_loads(dmt, case, nonstructural_mass_per_length(dm, t))
         return model, solve_aeroelastic(model, aero, flight, dl, lift_target=target, solver=solver, throw=False)
 
-    def root_bending_moment(theta):  # N m, flapwise, at the root section
+    def root_bending_moment(theta):  # N m, flapwise, at the root section; and the solution
         model, sol = solve(theta)
-        return element_forces(model.structure, sol.q).M2[0, 0]
+        return element_forces(model.structure, sol.q).M2[0, 0], sol
 
+    # the timed forward also returns the solution (its statistics): one compile less
     forward = jax.jit(root_bending_moment)
-    gradient = jax.jit(jax.grad(root_bending_moment))
-    stats = jax.jit(lambda th: solve(th)[1])
+    gradient = jax.jit(jax.grad(lambda th: root_bending_moment(th)[0]))
     stats_stag = jax.jit(lambda th: solve(th, staggered)[1])
 
     print(f"residual: {'jig-frozen influence, linear forces' if args.jig_frozen else 're-assembled VLM (default)'}")
@@ -99,11 +99,10 @@ def main(argv=None):
           f"{len(jax.tree.leaves(theta0[0])) * ne + ns1} design variables; "
           f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f}")
     size = f"{ne} elements, {dm.aero.meshes[0].shape[0] * dm.aero.meshes[0].shape[1]} panels"
-    t_fwd, m = time_call("aeroelastic solve + root bending moment", forward, theta0, repeats=args.repeats,
-                         group="aeroelastic", size=size)
+    t_fwd, (m, sol) = time_call("aeroelastic solve + root bending moment", forward, theta0, repeats=args.repeats,
+                                group="aeroelastic", size=size)
     t_grad, g = time_call("aeroelastic gradient (thicknesses + jig twist)", gradient, theta0,
                           repeats=args.repeats, group="aeroelastic", size=size)
-    sol = stats(theta0)
     sol_s = stats_stag(theta0)
     extra = {
         "root bending moment, N m": f"{float(m):.6e}",

@@ -285,3 +285,35 @@ def test_solver_divergence_check_agrees_with_the_full_linearisation(wing, design
         q_d = divergence_dynamic_pressure(dm.with_thicknesses(t).aero, default_aero(), fl, r.q_nodes)
     # 10 %: the two are linearisations of the same residual at the same state
     assert r.divergence_pressure_pa == pytest.approx(q_d, rel=0.1)
+
+
+def test_secant_step_solves_a_log_linear_sizing_map_in_one_mix():
+    # g(t) = t* (t / t*)^lam in every wall: a linear map in log thickness with one
+    # ratio, which the plain iteration approaches like lam^k and the secant step of
+    # `_next_iterate` lands on exactly (to rounding) from any two iterates.
+    from jaxwing.design.sizing import _from_np, _next_iterate
+    rng = np.random.default_rng(0)
+    t_star = rng.uniform(0.004, 0.03, (4, 5))
+    g = lambda t: t_star * (t / t_star) ** 0.3  # noqa: E731
+    t0 = np.full((4, 5), 0.01)
+    t1 = g(t0)  # the plain step
+    np.testing.assert_array_equal(_next_iterate(_from_np(t0), _from_np(t1), None, 0.0), t1)
+    t2 = _next_iterate(_from_np(t1), _from_np(g(t1)), (_from_np(t0), _from_np(t1)), 0.0)
+    np.testing.assert_allclose(t2, t_star, rtol=1e-12)
+    # the minimum gauge still holds after the mix
+    t2 = _next_iterate(_from_np(t1), _from_np(g(t1)), (_from_np(t0), _from_np(t1)), 0.02)
+    assert np.all(t2 >= 0.02) and np.allclose(t2[t_star > 0.02], t_star[t_star > 0.02], rtol=1e-12)
+
+
+def test_accelerated_sizing_reaches_the_plain_loops_design(wing):
+    # This wing's loop already contracts ~20x per step (no single dominant ratio), so
+    # the secant step may save nothing here; it must not cost steps or move the design
+    # (on the A320 it saves one iteration of the pull-up and one of the roll).
+    from jaxwing.design.sizing import _as_np, size_for_case
+    _, dm = wing
+    plain = size_for_case(dm, _case("pullup", 2.5), rtol=1e-5, accelerate=False)
+    fast = size_for_case(dm, _case("pullup", 2.5), rtol=1e-5)
+    assert plain.converged and fast.converged and fast.iterations <= plain.iterations
+    # both stop within rtol of the one fixed point: the designs agree to a few rtol
+    np.testing.assert_allclose(_as_np(fast.thicknesses), _as_np(plain.thicknesses), rtol=5e-5)
+    assert float(fast.mass.wing_kg) == pytest.approx(float(plain.mass.wing_kg), rel=2e-5)

@@ -9,7 +9,9 @@ Per load case (`size_for_case`):
        ends; spars from the flapwise shear V3 and the torsion T; minimum gauge;
     4. eigenmass update: the new section's rho A, the ribs and the secondary
        structure (a fraction of the new wing mass) enter the dead loads;
-repeated until max |t_new - t_old| / t_old < `rtol`.
+repeated until max |t_new - t_old| / t_old < `rtol`. The next iterate mixes the last
+two (a secant step, `_next_iterate`), which removes the loop's one dominant linear
+rate; the converged design is the same fixed point.
 
 Antisymmetric cases (roll) run on the full-span model (`full_model`); their sized
 thicknesses are folded onto the half wing (the larger of each element and its mirror
@@ -240,6 +242,32 @@ def analyse_cases(dm: DesignModel, cases, ts, aero=None, *, k_e=SEED_K_E, t_min=
     return out
 
 
+def _next_iterate(t, g, previous, t_min):
+    """The next thicknesses of the fully-stressed fixed point t -> g(t) (`g`: what the
+    forces on structure `t` ask for), with `previous` the (t, g) pair of the last
+    iteration or None: Anderson mixing of depth one (the secant step of type II, in
+    log thickness; Walker and Ni 2011), then the minimum gauge. The sizing map
+    converges linearly with one dominant ratio (measured on the A320: the relative
+    change falls about 5x per iteration, the stiffness and mass feedback of the whole
+    wing), which the secant step removes; elsewhere it is a plain step. Returns
+    (4, e) numpy thicknesses, m. The converged design does not depend on it: the loop
+    still stops when g(t) differs from t by less than rtol and returns g(t)."""
+    t, g = _as_np(t), _as_np(g)
+    if previous is None:
+        return g
+    t0, g0 = (_as_np(a) for a in previous)
+    f, df = np.log(g / t), np.log(g / t) - np.log(g0 / t0)
+    den = float(np.sum(df * df))
+    if not np.isfinite(den) or den <= 0.0:
+        return g
+    gamma = float(np.sum(df * f)) / den
+    x = np.log(g) - gamma * (np.log(g) - np.log(g0))
+    # a bounded step (at most a factor of two from g): the secant can overshoot where
+    # the minimum gauge or a change of the critical end makes the map non-smooth
+    x = np.clip(x, np.log(g) - np.log(2.0), np.log(g) + np.log(2.0))
+    return np.maximum(np.exp(x), float(t_min)) if np.all(np.isfinite(x)) else g
+
+
 def size_cases(dm: DesignModel, cases, t0=None, aero=None, *, rtol=1e-3, max_iterations=30,
                k_e=SEED_K_E, t_min=SEED_T_MIN) -> list[CaseResult]:
     """`size_for_case` for several cases at once (one batched equilibrium per sizing
@@ -252,6 +280,7 @@ def size_cases(dm: DesignModel, cases, t0=None, aero=None, *, rtol=1e-3, max_ite
     alpha0 = [0.0] * len(cases)
     q0 = [None] * len(cases)
     done = [False] * len(cases)
+    prev = [None] * len(cases)
     hist = [[] for _ in cases]
     last = [None] * len(cases)
     for _ in range(max_iterations):
@@ -261,14 +290,16 @@ def size_cases(dm: DesignModel, cases, t0=None, aero=None, *, rtol=1e-3, max_ite
                 continue
             change = float(np.max(np.abs(_as_np(r.thicknesses) - _as_np(ts[i])) / _as_np(ts[i])))
             hist[i].append(change)
-            ts[i], alpha0[i], q0[i], last[i] = r.thicknesses, r.alpha_rad, r.q_nodes, r
             done[i] = change < rtol
+            nxt = r.thicknesses if done[i] else _from_np(_next_iterate(ts[i], r.thicknesses, prev[i], t_min))
+            prev[i] = (ts[i], r.thicknesses)
+            ts[i], alpha0[i], q0[i], last[i] = nxt, r.alpha_rad, r.q_nodes, r
         if all(done):
             break
     seconds = time.perf_counter() - start
     for i, r in enumerate(last):
         r.iterations, r.converged, r.change, r.history = len(hist[i]), hist[i][-1] < rtol, hist[i][-1], hist[i]
-        r.mass = wing_mass(dm, unfold_half(dm, ts[i]))
+        r.mass = wing_mass(dm, unfold_half(dm, r.thicknesses))
         r.seconds = seconds  # one batched loop for all cases
     return last
 
@@ -304,8 +335,10 @@ def analyse_case(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero=No
 
 
 def size_for_case(dm: DesignModel, case: LoadCase, t0: WingboxThicknesses | None = None, aero=None, *,
-                  rtol=1e-3, max_iterations=30, k_e=SEED_K_E, t_min=SEED_T_MIN) -> CaseResult:
-    """The fully-stressed design of one load case (see the module docstring).
+                  rtol=1e-3, max_iterations=30, k_e=SEED_K_E, t_min=SEED_T_MIN,
+                  accelerate: bool = True) -> CaseResult:
+    """The fully-stressed design of one load case (see the module docstring);
+    `accelerate=False`: the plain fixed-point iteration t <- g(t) (for comparison).
 
     Returns the `CaseResult` of the last equilibrium, with `thicknesses` the sized
     (converged) ones, `iterations`, `converged` and the relative `change` history."""
@@ -313,7 +346,7 @@ def size_for_case(dm: DesignModel, case: LoadCase, t0: WingboxThicknesses | None
     t = t0 if t0 is not None else WingboxThicknesses.uniform(jnp.full(ne, 0.01), jnp.full(ne, 0.01))
     start = time.perf_counter()
     hist = []
-    res = None
+    res = previous = None
     alpha0 = q0 = None
     for it in range(1, max_iterations + 1):
         res = analyse_case(dm, case, t, aero, k_e=k_e, t_min=t_min, alpha0=alpha0, q0=q0)
@@ -321,14 +354,16 @@ def size_for_case(dm: DesignModel, case: LoadCase, t0: WingboxThicknesses | None
         a, b = _as_np(t), _as_np(res.thicknesses)
         change = float(np.max(np.abs(b - a) / a))
         hist.append(change)
-        t = res.thicknesses
         if change < rtol:
+            t = res.thicknesses
             break
+        t, previous = _from_np(_next_iterate(t, res.thicknesses, previous if accelerate else None, t_min)), \
+            (t, res.thicknesses)
     res.iterations = it
     res.converged = hist[-1] < rtol
     res.change = hist[-1]
     res.history = hist
-    res.mass = wing_mass(dm, unfold_half(dm, t))
+    res.mass = wing_mass(dm, unfold_half(dm, res.thicknesses))
     res.seconds = time.perf_counter() - start
     return res
 
