@@ -152,7 +152,7 @@ def _run_design(ac, args, say):
             + ("" if r.converged else "  NOT CONVERGED"))
 
     md = merged_design(dm, run, aero, refinement_passes=args.refinement_passes, t_min=args.t_min,
-                       progress=show, full_model=full)
+                       progress=show, full_model=full, workers=args.workers)
     return dict(dm=dm, full=full, aero=aero, slope=slope, run=run, skipped=skipped, md=md,
                 t_setup=t_setup, t_total=time.perf_counter() - t_start)
 
@@ -560,6 +560,8 @@ def _design_options(p) -> None:
     p.add_argument("--cases", metavar="NAMES", help="comma-separated critical case names to design for "
                    "(default: the file's [critical_cases] include)")
     p.add_argument("--refinement-passes", type=int, default=5, help="max refinement passes (default 5)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="threads the load cases run on (default 2, or 1 on a one-core machine)")
     p.add_argument("--symmetric-only", action="store_true",
                    help="skip the roll case (it needs a second, full-span model and its compilation)")
     p.add_argument("--t-min", type=float, default=0.5e-3, help="minimum gauge, m (default 0.5e-3, the seed's)")

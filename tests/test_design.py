@@ -317,3 +317,21 @@ def test_accelerated_sizing_reaches_the_plain_loops_design(wing):
     # both stop within rtol of the one fixed point: the designs agree to a few rtol
     np.testing.assert_allclose(_as_np(fast.thicknesses), _as_np(plain.thicknesses), rtol=5e-5)
     assert float(fast.mass.wing_kg) == pytest.approx(float(plain.mass.wing_kg), rel=2e-5)
+
+
+def test_cases_on_two_threads_give_the_one_thread_design_in_case_order(wing, design):
+    # `design` ran on the default two worker threads; one thread must give the same
+    # design to the last bit (the same programs on the same inputs), and the progress
+    # calls come in the order of the cases either way.
+    from jaxwing.design.sizing import _as_np
+    _, dm = wing
+    cases = [_case("pullup", 2.5), _case("light_pullup", 2.0, mass=50000.0, fuel=0.0)]
+    seen = []
+    one = merged_design(dm, cases, rtol=1e-4, workers=1)
+    two = merged_design(dm, cases, rtol=1e-4, workers=2, progress=lambda r: seen.append(r.name))
+    assert seen == ["pullup", "light_pullup"]
+    np.testing.assert_array_equal(_as_np(one.thicknesses), _as_np(two.thicknesses))
+    np.testing.assert_array_equal(_as_np(one.thicknesses), _as_np(design.thicknesses))
+    assert one.critical_skin == two.critical_skin and one.critical_spar == two.critical_spar
+    with pytest.raises(JaxwingInputError, match="workers"):
+        merged_design(dm, cases, workers=0)

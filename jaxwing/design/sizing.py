@@ -39,8 +39,10 @@ thicknesses while the others iterate (`CaseResult.iterations` counts its own).
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import equinox as eqx
@@ -409,9 +411,40 @@ def merge(thicknesses: list[WingboxThicknesses], names: list[str], t_min=None):
     return _from_np(merged), critical(0), critical(2)
 
 
+def _default_workers() -> int:
+    return 2 if (os.cpu_count() or 1) > 1 else 1
+
+
+def _map_cases(fn, items, workers: int, progress=None) -> list:
+    """[fn(item) for item in items] on `workers` threads (JAX dispatch and XLA's CPU
+    execution release the GIL), results in the order of `items`; `progress(result)`
+    is called in this thread, in that order. An exception of any item is raised here
+    (after the running items finish)."""
+    items = list(items)
+    if workers == 1 or len(items) < 2:
+        out = []
+        for it in items:
+            out.append(fn(it))
+            if progress:
+                progress(out[-1])
+        return out
+    # Prandtl-Glauert warnings are silenced inside each step; `catch_warnings` is not
+    # thread-safe, so the filter is also held here around all threads.
+    with warnings.catch_warnings(), ThreadPoolExecutor(max_workers=min(workers, len(items))) as pool:
+        warnings.simplefilter("ignore")
+        futures = [pool.submit(fn, it) for it in items]
+        out = []
+        for f in futures:
+            out.append(f.result())
+            if progress:
+                progress(out[-1])
+    return out
+
+
 def merged_design(dm: DesignModel, cases, aero=None, *, rtol=1e-3, max_iterations=30,
                   refinement_passes=5, k_e=SEED_K_E, t_min=SEED_T_MIN, progress=None,
-                  full_model: DesignModel | None = None, batched: bool = False) -> MergedDesign:
+                  full_model: DesignModel | None = None, batched: bool = False,
+                  workers: int | None = None) -> MergedDesign:
     """Self-design every case, merge (element-wise max), refine on the merged structure.
 
     `dm` is the half model; antisymmetric cases (roll) run on `full_model` (the
@@ -420,8 +453,18 @@ def merged_design(dm: DesignModel, cases, aero=None, *, rtol=1e-3, max_iteration
     symmetric ones on `dm` (the single-case step `_analyse_core`, shared with
     `analyse_case`); `batched=True`: all cases in one vmapped call per iteration, on
     `full_model` when given (one compilation per model and number of cases; see the
-    module docstring and `benchmarks/bench_design.py` for when it pays)."""
+    module docstring and `benchmarks/bench_design.py` for when it pays).
+
+    `workers` (case by case only; default: 2, or 1 on a one-core machine): the cases
+    run in that many threads. One case's solves are small (a few hundred DOFs), and
+    XLA runs each on the calling thread, so a second thread puts the second core to
+    work: the full-span roll case then runs beside the symmetric ones, and their
+    compilations overlap too. Results, critical cases and progress calls keep the
+    order of `cases`; the results are the same as with `workers=1`."""
     start = time.perf_counter()
+    workers = _default_workers() if workers is None else int(workers)
+    if workers < 1:
+        raise JaxwingInputError(f"workers: must be at least 1, got {workers}")
     opts = dict(k_e=k_e, t_min=t_min)
 
     def model_for(c):
@@ -444,15 +487,14 @@ def merged_design(dm: DesignModel, cases, aero=None, *, rtol=1e-3, max_iteration
             for r in results:
                 progress(r)
     else:
-        results = []
-        for c in cases:
-            results.append(size_for_case(model_for(c), c, None, aero, rtol=rtol, max_iterations=max_iterations, **opts))
-            if progress:
-                progress(results[-1])
+        results = _map_cases(lambda c: size_for_case(model_for(c), c, None, aero, rtol=rtol,
+                                                     max_iterations=max_iterations, **opts),
+                             cases, workers, progress)
 
         def analyse_all(t, previous):
-            return [analyse_case(model_for(c), c, t, aero, alpha0=r.alpha_rad, q0=r.q_nodes, **opts)
-                    for c, r in zip(cases, previous)]
+            return _map_cases(lambda cr: analyse_case(model_for(cr[0]), cr[0], t, aero, alpha0=cr[1].alpha_rad,
+                                                      q0=cr[1].q_nodes, **opts),
+                              list(zip(cases, previous)), workers)
     names = [c.name for c in cases]
     t, skin, spar = merge([r.thicknesses for r in results], names, t_min)
     refined, change, k = [], float("nan"), 0
