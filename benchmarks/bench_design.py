@@ -58,12 +58,14 @@ def run(quick: bool = False, aircraft: str = "a320_200", n_span: int | None = No
     cases = [c for c in critical_load_cases(ac, lift_slope_function(half, aero)) if c.symmetric or c.kind == "roll"]
     sym = next(c for c in cases if c.symmetric)
     roll = [c for c in cases if not c.symmetric]
-    consts = (jnp.asarray(SEED_K_E), jnp.asarray(SEED_T_MIN))
+    # float64 arrays as `analyse_case` passes them (jnp.asarray(0.5e-3) would be weakly
+    # typed, another signature: merged_design below then compiled both steps again)
+    consts = (jnp.asarray(SEED_K_E, float), jnp.asarray(SEED_T_MIN, float))
     size = f"{half.n_elements} elements, {half.aero.meshes[0].shape[0]} x {half.aero.meshes[0].shape[1]} panels per side"
     rows = []
 
     def step_half(t):
-        return _analyse_core(_static_free(half), dataclasses.replace(sym, name="case", kind="case"), t, aero, *consts, jnp.asarray(0.0),
+        return _analyse_core(_static_free(half), dataclasses.replace(sym, name="case", kind="case"), t, aero, *consts, jnp.asarray(0.0, float),
                             jnp.zeros((half.aero.structure.n_nodes, 6)))
 
     tm, out = time_call("half model, one symmetric case", step_half, _uniform(half.n_elements), repeats=repeats,
@@ -73,7 +75,7 @@ def run(quick: bool = False, aircraft: str = "a320_200", n_span: int | None = No
     if roll:
         def step_full(t):
             return _analyse_core(_static_free(full), dataclasses.replace(roll[0], name="case", kind="case"), t, aero,
-                                 *consts, jnp.asarray(0.0), jnp.zeros((full.aero.structure.n_nodes, 6)))
+                                 *consts, jnp.asarray(0.0, float), jnp.zeros((full.aero.structure.n_nodes, 6)))
 
         tm, out = time_call("full-span model, roll case", step_full, _uniform(full.n_elements), repeats=repeats,
                             group="design", size=size)
