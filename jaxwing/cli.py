@@ -554,13 +554,24 @@ def _analyse(args) -> int:
 # -------------------------------------------------------------------------------- main
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (checked before any model is built)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def _design_options(p) -> None:
     p.add_argument("aircraft", nargs="?", default="a320_200",
                    help="built-in aircraft name or path to a TOML definition (default a320_200)")
     p.add_argument("--cases", metavar="NAMES", help="comma-separated critical case names to design for "
                    "(default: the file's [critical_cases] include)")
     p.add_argument("--refinement-passes", type=int, default=5, help="max refinement passes (default 5)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=_positive_int, default=None,
                    help="threads the load cases run on (default 2, or 1 on a one-core machine)")
     p.add_argument("--symmetric-only", action="store_true",
                    help="skip the roll case (it needs a second, full-span model and its compilation)")

@@ -172,6 +172,13 @@ def test_cli_bad_aircraft_name_exits_2_with_a_message(capsys):
     assert err.count("\n") == 1
 
 
+def test_cli_refuses_a_bad_worker_count_before_building_anything(capsys):
+    for bad, why in (("0", "must be at least 1, got 0"), ("two", "must be an integer")):
+        assert main(["design", "--workers", bad]) == 2
+        err = capsys.readouterr().err
+        assert "--workers" in err and why in err and "Traceback" not in err
+
+
 def test_cli_missing_file_and_bad_key(tmp_path, capsys):
     assert main(["design", str(tmp_path / "nope.toml")]) == 2
     assert "does not exist" in capsys.readouterr().err
