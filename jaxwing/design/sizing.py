@@ -458,9 +458,10 @@ def merged_design(dm: DesignModel, cases, aero=None, *, rtol=1e-3, max_iteration
     `workers` (case by case only; default: 2, or 1 on a one-core machine): the cases
     run in that many threads. One case's solves are small (a few hundred DOFs), and
     XLA runs each on the calling thread, so a second thread puts the second core to
-    work: the full-span roll case then runs beside the symmetric ones, and their
-    compilations overlap too. Results, critical cases and progress calls keep the
-    order of `cases`; the results are the same as with `workers=1`."""
+    work: the full-span roll case then runs beside the symmetric ones (A320, warm:
+    4.7-5.5 s against 6.2 s on one thread; the first, compiling run did not gain).
+    Results, critical cases and progress calls keep the order of `cases`; the results
+    are the same as with `workers=1`."""
     start = time.perf_counter()
     workers = _default_workers() if workers is None else int(workers)
     if workers < 1:
