@@ -86,7 +86,14 @@ def divergence_dynamic_pressure(model: AeroelasticModel, aero, flight: FlightSta
     """
     S = model.structure
     q_red = jnp.zeros(S.n_dof) if q_nodes is None else jnp.asarray(q_nodes).reshape(-1)[S.rep]
-    K, Q = (np.asarray(a) for a in _stiffness_matrices(model, aero, flight, q_red))
+    if flight.control_deflections.shape[0]:
+        # K and Q are the first two matrices of the roll system (the same residual and
+        # linearisation): with its program, divergence and aileron reversal on one
+        # model compile once (the A320 design's report: two compilations, not three)
+        mats = _roll_matrices(model, aero, flight, jnp.asarray(0), q_red)[:2]
+    else:
+        mats = _stiffness_matrices(model, aero, flight, q_red)
+    K, Q = (np.asarray(a) for a in mats)
     free = np.asarray(S.fixed) == 0
     K, Q = K[np.ix_(free, free)], Q[np.ix_(free, free)]
     mu = np.linalg.eigvals(np.linalg.solve(K, Q))
@@ -123,8 +130,10 @@ def aileron_effectiveness(model, aero, flight: FlightState, dead_loads: Loads, c
 
 
 @eqx.filter_jit
-def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control: int):
-    """K, Q, Q_d (per unit dynamic pressure), c_x, c_d at the jig (see module doc)."""
+def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control, x0):
+    """K, Q, Q_d (per unit dynamic pressure), c_x, c_d linearised at the reduced state
+    x0 (the jig: zeros; see module doc). `control`: the deflection's index, an integer
+    array (traced, so every control and linearisation point share one compilation)."""
     S = model.structure
     zero = Loads.zeros(S)
     static = (False, True)
@@ -135,7 +144,6 @@ def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control: 
         return (model, aero, fl, zero, jnp.asarray(1.0), None)
 
     d0 = flight.control_deflections[control]
-    x0 = jnp.zeros(S.n_dof)
     K = _internal_jacobian(x0, at(d0), static)
     # a control deflection turns panel normals only, which the frozen path takes as given
     influence = _linearised_influence(model, aero, flight, x0)
@@ -151,7 +159,8 @@ def _roll_system(model, aero, flight, control):
     if not 0 <= control < flight.control_deflections.shape[0]:
         raise JaxwingInputError(f"control: index {control} outside the flight's "
                                 f"{flight.control_deflections.shape[0]} control deflections")
-    K, Q, Qd, cx, cd = (np.asarray(a) for a in _roll_matrices(model, aero, flight, control))
+    K, Q, Qd, cx, cd = (np.asarray(a) for a in _roll_matrices(model, aero, flight, jnp.asarray(control),
+                                                              jnp.zeros(model.structure.n_dof)))
     free = np.asarray(model.structure.fixed) == 0
     K, Q = K[np.ix_(free, free)], Q[np.ix_(free, free)]
     Qd, cx = Qd[free], cx[free]
