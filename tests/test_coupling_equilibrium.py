@@ -101,10 +101,30 @@ def test_newton_and_staggered_find_the_same_equilibrium(flexible):
     assert int(a.num_steps) <= 12
     assert int(b.num_steps) > int(a.num_steps)
     np.testing.assert_allclose(a.q, b.q, atol=1e-9 * float(jnp.max(jnp.abs(a.q))) + 1e-12)
+    # Both check divergence with the influence assembled at the state reached and
+    # frozen: the same q_D at the same equilibrium (to the states' 1e-9 agreement).
+    np.testing.assert_allclose(float(b.divergence_pressure), float(a.divergence_pressure), rtol=1e-6)
     # An elastic straight wing with the elastic axis behind the quarter chord twists
     # nose up and lifts more than the rigid one (below divergence).
     rigid = AERO(m.meshes, FLIGHT, m.reference)
     assert a.loads.CL > rigid.CL and a.q[-1, 4] > 0
+
+
+def test_staggered_derivative_matches_finite_differences(flexible):
+    # The staggered loop forms no Jacobian; its implicit rule forms the exact one of
+    # the re-assembled residual it solves. Forward mode w.r.t. the density (the
+    # dynamic pressure) against central differences of the same staggered solve.
+    m, _ = flexible
+
+    def tip(rho):
+        return solve_aeroelastic(m, AERO, _flight(rho), Loads.zeros(m.structure), solver=Staggered()).q[-1, 2]
+
+    d = float(jax.jvp(tip, (jnp.asarray(RHO),), (jnp.asarray(1.0),))[1])
+    h = 1e-4 * RHO
+    fd = (float(tip(jnp.asarray(RHO + h))) - float(tip(jnp.asarray(RHO - h)))) / (2 * h)
+    # central differences: truncation ~(h/rho)^2 ~ 1e-8 and round-off ~1e-9 / 1e-4
+    # relative; the loop converges to rtol 1e-9
+    assert abs(d - fd) <= 1e-6 * abs(fd)
 
 
 def test_warm_start_at_the_equilibrium_needs_no_iteration(flexible):

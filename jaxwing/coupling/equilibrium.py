@@ -529,8 +529,12 @@ def _staggered(x0, params, static, solver: Staggered):
 
     x, rn, it, status = jax.lax.while_loop(cond, body, (x0, rnorm(res(x0)), jnp.asarray(0), jnp.asarray(SUCCESSFUL)))
     status = jnp.where((status == SUCCESSFUL) & (rn > solver.rtol), MAX_STEPS_REACHED, status)
-    # the staggered loop's divergence check linearises at the state reached
-    JK = _residual_and_jacobian(x, params, static)[1]
+    # The divergence check linearises at the state reached, as the Newton's does: with
+    # the VLM influence assembled there and frozen (the exact Jacobian through the
+    # assembly cost 0.41 of a 0.45 s analysis of OpenAeroStruct's tube wing). The loop
+    # forms no Jacobian of its own; the implicit rule forms the exact one.
+    evaluate = _evaluator(static, params[5] is None and hasattr(aero, "influence"))
+    JK = evaluate(x, params)[1]
     return x, (status, it, rn, jnp.asarray(1.0), jnp.asarray(1.0)), (JK, JK)
 
 
@@ -558,8 +562,15 @@ def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
     params, x0 = primals
     t_params, _ = tangents
     x, stats, Js = _equilibrium(params, x0, static=static, solver=solver, refrozen=refrozen)
-    J = Js[0][0]
-    res = _reassembled_residual if refrozen else _residual
+    staggered = isinstance(solver, Staggered)
+    if staggered:
+        # its J is the divergence check's (influence frozen): the exact Jacobian of the
+        # residual the loop solved (re-assembled when params carry no influence)
+        J = _residual_and_jacobian(x, params, static)[1][0]
+    else:
+        J = Js[0][0]
+    refine = refrozen and not staggered
+    res = _reassembled_residual if refine else _residual
     diff, nondiff = eqx.partition(params, eqx.is_inexact_array)
     if t_params is None:
         t_diff = jax.tree.map(jnp.zeros_like, diff)
@@ -567,10 +578,11 @@ def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
         t_diff = jax.tree.map(lambda p, t: None if p is None else (jnp.zeros_like(p) if t is None else t),
                               diff, t_params, is_leaf=lambda v: v is None)
     _, b = jax.jvp(lambda d: res(x, eqx.combine(d, nondiff), static), (diff,), (t_diff,))
-    # J(x*) comes from the forward solve's last evaluation: one LU of the small
+    # J(x*) comes from the Newton's last evaluation (the staggered loop's is formed
+    # above): one LU of the small
     # (structural DOFs + trim) system serves the tangent and, transposed, the adjoint.
     lu = jax.scipy.linalg.lu_factor(J)
-    if refrozen:
+    if refine:
         # J is the frozen-influence Jacobian; the re-assembled residual's Jacobian
         # differs by the (small) influence derivative. Refine with its exact products
         # (one JVP, or in reverse mode one VJP, through the assembly each):
