@@ -112,16 +112,21 @@ def test_newton_and_staggered_find_the_same_equilibrium(flexible):
 
 def test_staggered_derivative_matches_finite_differences(flexible):
     # The staggered loop forms no Jacobian; its implicit rule forms the exact one of
-    # the re-assembled residual it solves. Forward mode w.r.t. the density (the
-    # dynamic pressure) against central differences of the same staggered solve.
+    # the re-assembled residual it solves (the default refreeze=True loop). Forward
+    # mode w.r.t. the density (the dynamic pressure) against central differences of
+    # the same solve, the values taken from the same compiled jvp (one compilation;
+    # linear beam, no divergence check: neither is what is tested here).
     m, _ = flexible
+    solver = Staggered(nonlinear=False, check_divergence=False)
 
     def tip(rho):
-        return solve_aeroelastic(m, AERO, _flight(rho), Loads.zeros(m.structure), solver=Staggered()).q[-1, 2]
+        return solve_aeroelastic(m, AERO, _flight(rho), Loads.zeros(m.structure), solver=solver).q[-1, 2]
 
-    d = float(jax.jvp(tip, (jnp.asarray(RHO),), (jnp.asarray(1.0),))[1])
+    value_and_tangent = jax.jit(lambda rho: jax.jvp(tip, (rho,), (jnp.ones_like(rho),)))
+    d = float(value_and_tangent(jnp.asarray(RHO))[1])
     h = 1e-4 * RHO
-    fd = (float(tip(jnp.asarray(RHO + h))) - float(tip(jnp.asarray(RHO - h)))) / (2 * h)
+    fd = (float(value_and_tangent(jnp.asarray(RHO + h))[0])
+          - float(value_and_tangent(jnp.asarray(RHO - h))[0])) / (2 * h)
     # central differences: truncation ~(h/rho)^2 ~ 1e-8 and round-off ~1e-9 / 1e-4
     # relative; the loop converges to rtol 1e-9
     assert abs(d - fd) <= 1e-6 * abs(fd)
