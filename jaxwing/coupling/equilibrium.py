@@ -57,14 +57,16 @@ Derivatives: whatever the forward scheme, the converged x* is differentiated by 
 implicit function theorem of the residual that was solved: dx = -J^{-1} (dr/dtheta)
 dtheta through `jax.lax.custom_linear_solve`, so reverse mode costs one transposed
 solve (the adjoint) and forward mode one solve; the iterations are never
-differentiated. J is the last Jacobian of the forward solve, factorised once. With
-`refreeze` it lacks the influence derivative, and the solve is refined
+differentiated. J is the Newton's last Jacobian, factorised once (the staggered
+loop forms none: the rule forms the exact Jacobian of its residual at x*). With the
+Newton's `refreeze` it lacks the influence derivative, and the solve is refined
 (`adjoint_refinements` times, y <- y + J^-1 (b - J_full y)) with exact products of the
 re-assembled residual (a JVP, or in reverse mode a VJP, through the assembly), so the
 derivatives are those of the full residual.
 
 Checks reported with every solve (`AeroelasticSolution`): the divergence dynamic
-pressure of the system linearised at the state reached, and the status: a state whose
+pressure of the system linearised at the state reached (both solvers: the VLM
+influence assembled there and frozen, unless `lattice_derivative`), and the status: a state whose
 dynamic pressure is at or above it is refused (`ABOVE_DIVERGENCE`: beyond divergence
 the Newton finds the unstable, spurious equilibrium or runs away), a trim that does
 not converge with the lift curve falling or |alpha| > 45 deg is `TRIM_UNREACHABLE`,
