@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import print_table, time_call  # noqa: E402
 
 import jaxwing  # noqa: E402,F401  (float64)
+from jaxwing._compile import design_jit  # noqa: E402
 from jaxwing.aircraft import load_aircraft  # noqa: E402
 from jaxwing.design.build import build_design_model  # noqa: E402
 from jaxwing.design.sizing import _analyse_core, default_aero, lift_slope_function  # noqa: E402
@@ -84,13 +85,13 @@ def run(quick: bool = False, n_cases: int | None = None, reps: int | None = None
                                                                       jnp.zeros((dm.aero.structure.n_nodes, 6)))
         return {"t_new": t_new.upper_skin, "alpha": alpha, "tip": q[-1, 2], "status": status, "steps": steps}
 
-    single = eqx.filter_jit(one)
+    single = design_jit(one)  # compiled as the package's own design programs
     cases = [jax.tree.map(lambda a: a[i], stacked) for i in range(n_cases)]
 
     def loop(stacked):
         return [single(c, dm, t, aero, consts) for c in cases]
 
-    batched = eqx.filter_jit(eqx.filter_vmap(one, in_axes=(0, None, None, None, None)))
+    batched = design_jit(eqx.filter_vmap(one, in_axes=(0, None, None, None, None)))
     size = f"{n_cases} cases{' at one Mach' if same_mach else ''}, A320 {dm.n_elements} el"
     kw = dict(repeats=reps, group="batched cases", size=size)
     t1, _ = time_call("trimmed aeroelastic sizing step, one case", single, cases[0], dm, t, aero, consts, **kw)

@@ -41,6 +41,7 @@ from jaxwing.aerodynamics.interface import FlightState
 import scipy.linalg
 
 from jaxwing._checks import JaxwingInputError
+from jaxwing._compile import design_jit
 from jaxwing.coupling.equilibrium import (
     AeroelasticModel,
     CoupledNewton,
@@ -65,7 +66,7 @@ def _linearised_influence(model: AeroelasticModel, aero, flight: FlightState, q_
     return aero.influence(meshes, flight, reference=model.reference, validate=False)
 
 
-@eqx.filter_jit
+@design_jit
 def _stiffness_matrices(model: AeroelasticModel, aero, flight: FlightState, q_red):
     influence = _linearised_influence(model, aero, flight, q_red)
     params = (model, aero, flight, Loads.zeros(model.structure), jnp.asarray(1.0), influence)
@@ -129,7 +130,7 @@ def aileron_effectiveness(model, aero, flight: FlightState, dead_loads: Loads, c
     return flex / rig
 
 
-@eqx.filter_jit
+@design_jit
 def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control, x0):
     """K, Q, Q_d (per unit dynamic pressure), c_x, c_d linearised at the reduced state
     x0 (the jig: zeros; see module doc). `control`: the deflection's index, an integer

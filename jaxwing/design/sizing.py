@@ -51,6 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxwing._checks import JaxwingInputError, trusted_inputs
+from jaxwing._compile import design_jit
 from jaxwing.aerodynamics.vlm import VortexLattice
 from jaxwing.coupling.equilibrium import CoupledNewton, solve_aeroelastic
 from jaxwing.design.build import DesignModel, case_flight, dead_loads, fold_half, lift_target, unfold_half
@@ -174,7 +175,7 @@ def _analyse_step(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero, 
     return t_new, ef, sol.alpha, sol.q, sol.loads, stats
 
 
-_analyse_core = eqx.filter_jit(_analyse_step)
+_analyse_core = design_jit(_analyse_step)
 
 
 def _static_free(dm: DesignModel) -> DesignModel:
@@ -182,7 +183,7 @@ def _static_free(dm: DesignModel) -> DesignModel:
     return dataclasses.replace(dm, names=())
 
 
-@eqx.filter_jit
+@design_jit
 def _analyse_batch(dm: DesignModel, cases: LoadCase, t: WingboxThicknesses, aero, k_e, t_min, alpha0, q0):
     """`_analyse_core` vmapped over stacked cases (leading axis of `cases`, `t` with
     full-model element arrays (c, n_elem), `alpha0` (c,), `q0` (c, n_nodes, 6)); one

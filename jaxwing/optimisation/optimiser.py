@@ -43,12 +43,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxwing._compile import design_jit
 from jaxwing.optimisation.problem import DesignVariables, Evaluation, WarmStart, WingboxProblem
 
 
@@ -64,7 +64,7 @@ def lagrangian_value_and_grad(problem: WingboxProblem, z, lam, mu, warm: WarmSta
                                       jnp.asarray(mu, float), warm)
 
 
-@eqx.filter_jit
+@design_jit
 def _lagrangian_value_and_grad(problem: WingboxProblem, z, lam, mu, warm: WarmStart):
     def phi(z):
         ev = problem.evaluate(problem.from_vector(z), warm)

@@ -45,6 +45,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_positive
+from jaxwing._compile import design_jit
 from jaxwing.coupling.equilibrium import CoupledNewton, solve_aeroelastic
 from jaxwing.coupling.transfer import deform_mesh
 from jaxwing.design.build import DesignModel, case_flight, dead_loads, lift_target, unfold_half
@@ -401,7 +402,7 @@ def evaluate_jit(problem: WingboxProblem, x: DesignVariables, warm: WarmStart | 
     return _evaluate_jit(problem, x, problem.cold_start() if warm is None else warm)
 
 
-@eqx.filter_jit
+@design_jit
 def _evaluate_jit(problem: WingboxProblem, x: DesignVariables, warm: WarmStart) -> Evaluation:
     return problem.evaluate(x, warm)
 
