@@ -9,11 +9,13 @@ corotational beam, VLM, trimmed to n m g. Prints:
     * compile time and median run time of the gradient of the root bending moment
       w.r.t. all element thicknesses (4 x 40: skins and spars) and the jig twist of
       every mesh station (41), and the gradient/forward ratio;
-    * Newton iterations against the staggered (Dirichlet-Neumann) loop's.
+    * Newton iterations against the staggered (Dirichlet-Neumann) loop's (not with
+      `--quick`: the staggered solve is one more compilation of about a minute).
 
     python benchmarks/bench_aeroelastic.py [--repeats N] [--json FILE] [--quick] [--jig-frozen]
 
-`--quick` uses a 16-element, 4 x 16-panel mesh (the design default) instead.
+`--quick` (what `run_all.py --quick` runs) uses a 16-element, 4 x 16-panel mesh (the
+design default) instead, and leaves the staggered comparison out.
 `--jig-frozen` solves the cheaper linear-aeroelastic residual (VLM influence frozen on
 the jig, `CoupledNewton(refreeze=False)`) instead of the default re-assembled one.
 """
@@ -103,19 +105,23 @@ def main(argv=None):
                                 group="aeroelastic", size=size)
     t_grad, g = time_call("aeroelastic gradient (thicknesses + jig twist)", gradient, theta0,
                           repeats=args.repeats, group="aeroelastic", size=size)
-    sol_s = stats_stag(theta0)
+    sol_s = None if args.quick else stats_stag(theta0)
     extra = {
         "root bending moment, N m": f"{float(m):.6e}",
         "gradient / forward": f"{t_grad.median_s / t_fwd.median_s:.2f}",
         "Newton iterations (status, residual)": f"{int(sol.num_steps)} ({int(sol.result)}, {float(sol.residual):.1e})",
-        "staggered iterations (status, residual)":
-            f"{int(sol_s.num_steps)} ({int(sol_s.result)}, {float(sol_s.residual):.1e})",
         "divergence pressure at the equilibrium, Pa": f"{float(sol.divergence_pressure):.0f}",
         "trimmed alpha, deg": f"{float(jnp.degrees(sol.alpha)):.4f}",
         "tip deflection, m": f"{float(sol.q[-1, 2]):.4f}",
-        "|Newton - staggered| tip deflection, m": f"{float(jnp.abs(sol.q[-1, 2] - sol_s.q[-1, 2])):.1e}",
-        "load average after": f"{os.getloadavg()[0]:.1f}",
     }
+    if sol_s is None:
+        extra["staggered iterations"] = "not run with --quick"
+    else:
+        extra["staggered iterations (status, residual)"] = (
+            f"{int(sol_s.num_steps)} ({int(sol_s.result)}, {float(sol_s.residual):.1e})")
+        extra["|Newton - staggered| tip deflection, m"] = f"{float(jnp.abs(sol.q[-1, 2] - sol_s.q[-1, 2])):.1e}"
+    t_fwd.notes["Newton iterations"] = int(sol.num_steps)
+    extra["load average after"] = f"{os.getloadavg()[0]:.1f}"
     print_table("trimmed nonlinear aeroelastic solve (A320, 2.5 g)", [t_fwd, t_grad], extra)
     if args.json:
         dump_json(args.json, [t_fwd, t_grad], extra)
