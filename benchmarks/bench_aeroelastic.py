@@ -35,6 +35,7 @@ import jax.numpy as jnp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import dump_json, print_table, time_call  # noqa: E402
 
+from jaxwing import design_jit  # noqa: E402
 from jaxwing.aircraft import load_aircraft  # noqa: E402
 from jaxwing.coupling import CoupledNewton, Staggered, solve_aeroelastic  # noqa: E402
 from jaxwing.coupling.transfer import twist_sections  # noqa: E402
@@ -90,9 +91,13 @@ def main(argv=None):
         return element_forces(model.structure, sol.q).M2[0, 0], sol
 
     # the timed forward also returns the solution (its statistics): one compile less
-    forward = jax.jit(root_bending_moment)
-    gradient = jax.jit(jax.grad(lambda th: root_bending_moment(th)[0]))
-    stats_stag = jax.jit(lambda th: solve(th, staggered)[1])
+    # The design-size mesh is compiled as jaxwing's design programs are (XLA's classic
+    # CPU fusion emitters: about half the compile time, no slower); the 1000-panel one
+    # with XLA's defaults (there the classic emitters ran the forward 13 % slower).
+    jit = design_jit if args.quick else jax.jit
+    forward = jit(root_bending_moment)
+    gradient = jit(jax.grad(lambda th: root_bending_moment(th)[0]))
+    stats_stag = jit(lambda th: solve(th, staggered)[1])
 
     print(f"residual: {'jig-frozen influence, linear forces' if args.jig_frozen else 're-assembled VLM (default)'}")
     print(f"A320-200 2.5 g pull-up (n = {float(case.load_factor)}, M {float(case.mach):.3f}, "

@@ -40,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import print_table, time_call  # noqa: E402
 
 import jaxwing  # noqa: E402,F401  (float64)
-from jaxwing._compile import design_jit  # noqa: E402
+from jaxwing import design_jit  # noqa: E402
 from jaxwing.aircraft import load_aircraft  # noqa: E402
 from jaxwing.design.build import build_design_model  # noqa: E402
 from jaxwing.design.sizing import _analyse_core, default_aero, lift_slope_function  # noqa: E402

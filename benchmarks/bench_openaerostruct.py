@@ -71,6 +71,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import Timing, print_table, time_call  # noqa: E402
 
 import jaxwing  # noqa: E402,F401  (float64)
+from jaxwing import design_jit  # noqa: E402
 from jaxwing.aerodynamics.interface import Reference, SurfaceMesh, flight_state  # noqa: E402
 from jaxwing.aerodynamics.vlm import VortexLattice  # noqa: E402
 from jaxwing.coupling.equilibrium import AeroelasticModel, CoupledNewton, Staggered, solve_aeroelastic  # noqa: E402
@@ -310,7 +311,7 @@ def _totals(wing: JaxwingTube):
     def value_and_jac(theta):
         return obj_con(theta), jax.jacrev(obj_con)(theta)
 
-    return jax.jit(value_and_jac)
+    return design_jit(value_and_jac)
 
 
 def _time_host(name, fn, reps):
@@ -347,7 +348,7 @@ def compare(num_y: int = 61, reps: int = 5, solvers=("staggered",)):
     for key in solvers:
         wing = JaxwingTube(jig, radius, SOLVERS[key])
         theta = (jnp.zeros(wing.mesh.shape[1] + 1), jnp.asarray(thick[::-1]), jnp.deg2rad(FLIGHT["alpha_deg"]))
-        t_jw_a, out = time_call(f"jaxwing analysis ({key})", jax.jit(wing.functionals), theta, **kw)
+        t_jw_a, out = time_call(f"jaxwing analysis ({key})", design_jit(wing.functionals), theta, **kw)
         t_jw_d, _ = time_call(f"jaxwing value + total derivatives ({key})", _totals(wing), theta, **kw)
         jw = out if jw is None else jw
         speed = (t_oas_a.median_s + t_oas_d.median_s) / (t_jw_a.median_s + t_jw_d.median_s)

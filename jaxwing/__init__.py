@@ -7,10 +7,16 @@ Data flow (one sub-package per step):
 All physics are pure functions of arrays and `equinox.Module` pytrees, in SI units.
 Importing jaxwing enables float64 in JAX: Newton solves and finite-difference checks
 need it (float32 Newton stalls near 1e-6 relative residual).
+
+`jaxwing.design_jit` is `equinox.filter_jit` with the XLA options jaxwing compiles its
+own design programs with: use it for study functions built on the coupled solver at
+design mesh sizes (it halves their compile time on a CPU; see `jaxwing._compile`).
 """
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+from jaxwing._compile import design_jit  # noqa: E402  (jit for studies built on the solvers)
 
 __version__ = "0.1.0"
