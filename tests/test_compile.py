@@ -1,0 +1,35 @@
+"""`jaxwing.design_jit`: equinox.filter_jit with XLA options, at the top level and
+inside other transformations (where JAX refuses compiler options on a nested jit)."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxwing import design_jit
+from jaxwing._compile import DESIGN_PROGRAM_OPTIONS
+
+
+def _f(x, n: int):
+    return jnp.sin(x) ** n + jnp.cumsum(x)
+
+
+def test_design_jit_equals_filter_jit_at_top_level_and_nested():
+    x = jnp.linspace(0.1, 1.0, 5)
+    ref = _f(x, 3)
+    f = design_jit(_f)
+    # non-array arguments are static, as with filter_jit
+    np.testing.assert_allclose(f(x, 3), ref, rtol=1e-15)
+    np.testing.assert_allclose(jax.jit(lambda y: f(y, 3))(x), ref, rtol=1e-15)
+    np.testing.assert_allclose(jax.vmap(lambda y: f(y, 3))(x[None]), ref[None], rtol=1e-15)
+    # derivative inside grad: d/dx sum(sin^3 x + cumsum x) = 3 sin^2 x cos x + (n - i)
+    g = jax.grad(lambda y: jnp.sum(f(y, 3)))(x)
+    np.testing.assert_allclose(g, 3 * np.sin(x) ** 2 * np.cos(x) + np.arange(5, 0, -1), rtol=1e-13)
+
+
+def test_design_jit_passes_its_options_to_the_compiler():
+    x = jnp.ones(3)
+    # XLA accepts the options on this backend (an unknown option is refused at compile time)
+    compiled = eqx.filter_jit(_f, compiler_options=DESIGN_PROGRAM_OPTIONS).lower(x, 2).compile()
+    np.testing.assert_allclose(compiled(x, 2), _f(x, 2), rtol=1e-15)
+    assert DESIGN_PROGRAM_OPTIONS == {"xla_cpu_use_fusion_emitters": False}
