@@ -680,17 +680,18 @@ def _solve_jit(model, aero, flight, dead, lift_target, alpha0, q0, solver, throw
     status, it, rn = jax.lax.stop_gradient((status, it, rn))
     q_inf = flight.dynamic_pressure
     if solver.check_divergence:
-        # Linearised at the start (the jig, or the warm start; the Newton's first
-        # Jacobian): beyond its q_D the Newton finds the unstable branch or runs away,
-        # and the runaway state's linearisation means nothing, so this check decides
-        # for a failed solve. At a converged state the linearisation there must be
-        # stable too. J is at the load fraction lam (lam0 for J0): the dynamic
-        # pressure's without trim, so q_D scales with it.
-        q_div0 = _divergence_at(*JK0, q_inf, S.n_dof) * (1.0 if trim else lam0)
-        q_div_x = _divergence_at(*JK, q_inf, S.n_dof) * (1.0 if trim else lam)
+        # One eigenproblem per solve (the full-span A320's takes 43 ms, a fifth of its
+        # sizing step). A converged state is judged by its own linearisation: the
+        # equilibrium on the unstable branch, which the Newton finds beyond q_D, has
+        # q >= q_D there. A failed solve is judged where it started (the jig, or the
+        # warm start; the Newton's first Jacobian): beyond that q_D the Newton runs
+        # away, and the runaway state's linearisation means nothing. J is at the load
+        # fraction lam (lam0 for J0): the dynamic pressure's without trim, so q_D
+        # scales with it.
         ok = status == SUCCESSFUL
-        q_div = jnp.where(ok, q_div_x, q_div0)
-        status = jnp.where((q_inf >= q_div0) | (ok & (q_inf >= q_div_x)), ABOVE_DIVERGENCE, status)
+        J_at, K_at = (jnp.where(ok, a, b) for a, b in zip(JK, JK0))
+        q_div = _divergence_at(J_at, K_at, q_inf, S.n_dof) * (1.0 if trim else jnp.where(ok, lam, lam0))
+        status = jnp.where(q_inf >= q_div, ABOVE_DIVERGENCE, status)
     else:
         q_div = jnp.asarray(jnp.nan)
     if trim:
