@@ -1,20 +1,23 @@
 """XLA settings of jaxwing's compiled design programs.
 
 `design_jit` is `equinox.filter_jit` with `DESIGN_PROGRAM_OPTIONS`, for the programs
-made of many small operations: the coupled aeroelastic solve, the self-design step,
-the stability matrices and the optimisation objective. They are compile-bound: one
-call runs for tenths of a second after a compilation of half a minute or more.
+made of many small operations: the self-design step (with the coupled aeroelastic
+solve inside it), the stability matrices and the optimisation objective. They are
+compile-bound: one call runs for tenths of a second after a compilation of half a
+minute or more.
 
-XLA's CPU backend compiles them about a third faster with its classic (non-MLIR)
-fusion emitters, and they run no slower (measured A/B on two cores, A320 sizing step,
-16 elements and 4 x 16 panels per half wing: compile 36.5 s -> 19-28 s, run 160-170 ->
-122-142 ms; optimisation objective value + gradient, 4 cases: see `DESIGN_PROGRAM_OPTIONS`).
-Programs with large dense kernels keep XLA's defaults: the VLM solve at 1000 panels
-runs 1.5 -> 2.0 s with the classic emitters (solve + gradient), so `jaxwing.aerodynamics`
-and `jaxwing.structures` do not use `design_jit`.
+XLA's CPU backend compiles them about twice as fast with its classic (non-MLIR) fusion
+emitters, and they run no slower. Measured A/B on two cores: the A320 sizing step (16
+elements, 4 x 16 panels per half wing) compile 36.5 s -> 19-28 s, run 160-170 ms ->
+122-142 ms; the optimiser's value and gradient over four cases compile 246 s -> 179 s,
+run 420 ms -> 302 ms warm; a cold `jaxwing design` 168 s -> 88 s. Programs with large
+dense kernels keep XLA's defaults: with the classic emitters the 1000-panel VLM solve
++ gradient runs 1.5 s -> 2.0 s and the 1000-panel coupled solve 6.2 s -> 6.9 s, so
+`jaxwing.aerodynamics`, `jaxwing.structures` and `solve_aeroelastic` itself do not
+use `design_jit`.
 
-The option is a field of XLA's DebugOptions, which every backend accepts; only the CPU
-compiler reads it. JAX accepts compiler options on top-level programs only: called
+The option is a field of XLA's DebugOptions, which all backends share; only the CPU
+compiler reads it (not yet tried on a GPU: this project's sessions had none). JAX accepts compiler options on top-level programs only: called
 inside another transformation (an outer jit, grad or vmap), a `design_jit` function is
 a plain `equinox.filter_jit` one, inlined into the outer program and compiled with the
 outer program's options.
