@@ -16,8 +16,19 @@ dense kernels keep XLA's defaults: with the classic emitters the 1000-panel VLM 
 `jaxwing.aerodynamics`, `jaxwing.structures` and `solve_aeroelastic` itself do not
 use `design_jit`.
 
-The option is a field of XLA's DebugOptions, which all backends share; only the CPU
-compiler reads it (not yet tried on a GPU: this project's sessions had none). JAX accepts compiler options on top-level programs only: called
+Second option: no YNNPACK library fusions (`xla_cpu_experimental_ynn_fusion_type`
+empty). By default XLA's CPU backend hands dots and the elementwise code around them
+to the YNNPACK library, one library call per fusion; the design programs' dots are
+small (12 x 12 element blocks, 199 tangent directions of a 4 x 32-panel mesh), where
+that call costs more than XLA's own loops. Measured A/B on two cores, interleaved,
+two runs each: the full-span roll step (6 Newton iterations) 216-221 -> 163-169 ms,
+the half-model pull-up step 60-69 -> 45-47 ms, compile time unchanged; the warm
+`jaxwing design` of the A320 2.73-3.16 s -> 2.29-2.74 s. The 1000-panel VLM solve +
+gradient, whose dots are large, is 8 % faster with YNNPACK and keeps it.
+
+The options are fields of XLA's DebugOptions, which all backends share; only the CPU
+compiler reads them (not yet tried on a GPU: this project's sessions had none). JAX
+accepts compiler options on top-level programs only: called
 inside another transformation (an outer jit, grad or vmap), a `design_jit` function is
 a plain `equinox.filter_jit` one, inlined into the outer program and compiled with the
 outer program's options.
@@ -36,7 +47,7 @@ except ImportError:  # a JAX without it: never pass the options
         return False
 
 #: XLA compiler options of the design programs (see the module docstring).
-DESIGN_PROGRAM_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+DESIGN_PROGRAM_OPTIONS = {"xla_cpu_use_fusion_emitters": False, "xla_cpu_experimental_ynn_fusion_type": ""}
 
 
 def design_jit(fun):

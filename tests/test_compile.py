@@ -32,4 +32,4 @@ def test_design_jit_passes_its_options_to_the_compiler():
     # XLA accepts the options on this backend (an unknown option is refused at compile time)
     compiled = eqx.filter_jit(_f, compiler_options=DESIGN_PROGRAM_OPTIONS).lower(x, 2).compile()
     np.testing.assert_allclose(compiled(x, 2), _f(x, 2), rtol=1e-15)
-    assert DESIGN_PROGRAM_OPTIONS == {"xla_cpu_use_fusion_emitters": False}
+    assert DESIGN_PROGRAM_OPTIONS == {"xla_cpu_use_fusion_emitters": False, "xla_cpu_experimental_ynn_fusion_type": ""}
