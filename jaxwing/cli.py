@@ -628,7 +628,10 @@ def _enable_compilation_cache() -> None:
     path = os.environ.get("JAXWING_CACHE_DIR", os.path.join(Path.home(), ".cache", "jaxwing", "xla"))
     if path:
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        # Every program, the small ones too: a run dispatches a few hundred eager
+        # operations while building the models (30-40 ms to compile each, a few ms to
+        # load). A320, second run with the cache: model setup 8.0 s -> 4.5-4.9 s.
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def main(argv=None) -> int:
