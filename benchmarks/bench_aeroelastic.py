@@ -92,9 +92,10 @@ def main(argv=None):
 
     # the timed forward also returns the solution (its statistics): one compile less
     # The design-size mesh is compiled as jaxwing's design programs are (XLA's classic
-    # CPU fusion emitters: about half the compile time, no slower); the 1000-panel one
-    # with XLA's defaults (there the classic emitters ran the forward 13 % slower).
-    jit = design_jit if args.quick else jax.jit
+    # CPU fusion emitters: about half the compile time, no slower; no YNNPACK fusions
+    # for its small dots); the 1000-panel one with XLA's defaults (there the classic
+    # emitters ran the forward 13 % slower).
+    jit = (lambda f: design_jit(f, small_dots=True)) if args.quick else jax.jit
     forward = jit(root_bending_moment)
     gradient = jit(jax.grad(lambda th: root_bending_moment(th)[0]))
     stats_stag = jit(lambda th: solve(th, staggered)[1])

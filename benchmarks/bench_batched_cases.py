@@ -85,13 +85,13 @@ def run(quick: bool = False, n_cases: int | None = None, reps: int | None = None
                                                                       jnp.zeros((dm.aero.structure.n_nodes, 6)))
         return {"t_new": t_new.upper_skin, "alpha": alpha, "tip": q[-1, 2], "status": status, "steps": steps}
 
-    single = design_jit(one)  # compiled as the package's own design programs
+    single = design_jit(one, small_dots=True)  # compiled as the package's own design programs
     cases = [jax.tree.map(lambda a: a[i], stacked) for i in range(n_cases)]
 
     def loop(stacked):
         return [single(c, dm, t, aero, consts) for c in cases]
 
-    batched = design_jit(eqx.filter_vmap(one, in_axes=(0, None, None, None, None)))
+    batched = design_jit(eqx.filter_vmap(one, in_axes=(0, None, None, None, None)), small_dots=True)
     size = f"{n_cases} cases{' at one Mach' if same_mach else ''}, A320 {dm.n_elements} el"
     kw = dict(repeats=reps, group="batched cases", size=size)
     t1, _ = time_call("trimmed aeroelastic sizing step, one case", single, cases[0], dm, t, aero, consts, **kw)

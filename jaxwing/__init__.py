@@ -10,7 +10,9 @@ need it (float32 Newton stalls near 1e-6 relative residual).
 
 `jaxwing.design_jit` is `equinox.filter_jit` with the XLA options jaxwing compiles its
 own design programs with: use it for study functions built on the coupled solver at
-design mesh sizes (it halves their compile time on a CPU; see `jaxwing._compile`).
+design mesh sizes (it halves their compile time on a CPU; `design_jit(f,
+small_dots=True)` also leaves out XLA's YNNPACK fusions, faster where every dot is
+small, as in the sizing step; see `jaxwing._compile`).
 """
 
 import jax

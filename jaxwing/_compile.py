@@ -16,15 +16,21 @@ dense kernels keep XLA's defaults: with the classic emitters the 1000-panel VLM 
 `jaxwing.aerodynamics`, `jaxwing.structures` and `solve_aeroelastic` itself do not
 use `design_jit`.
 
-Second option: no YNNPACK library fusions (`xla_cpu_experimental_ynn_fusion_type`
-empty). By default XLA's CPU backend hands dots and the elementwise code around them
-to the YNNPACK library, one library call per fusion; the design programs' dots are
-small (12 x 12 element blocks, 199 tangent directions of a 4 x 32-panel mesh), where
-that call costs more than XLA's own loops. Measured A/B on two cores, interleaved,
-two runs each: the full-span roll step (6 Newton iterations) 216-221 -> 163-169 ms,
-the half-model pull-up step 60-69 -> 45-47 ms, compile time unchanged; the warm
-`jaxwing design` of the A320 2.73-3.16 s -> 2.29-2.74 s. The 1000-panel VLM solve +
-gradient, whose dots are large, is 8 % faster with YNNPACK and keeps it.
+`design_jit(fun, small_dots=True)` adds `SMALL_DOT_OPTIONS`: no YNNPACK library
+fusions (`xla_cpu_experimental_ynn_fusion_type` empty). By default XLA's CPU backend
+hands dots and the elementwise code around them to the YNNPACK library, one library
+call per fusion. Where every dot is small (12 x 12 element blocks, 199 tangent
+directions of a 4 x 32-panel mesh) that call costs more than XLA's own loops; where
+the dots are large it pays. Measured A/B on two cores, interleaved: the full-span
+roll step (6 Newton iterations) 216-221 -> 163-169 ms and the half-model pull-up step
+60-69 -> 45-47 ms without YNNPACK, compile time unchanged; the optimiser's value and
+gradient over four cases 820 -> 651 ms cold, 289 -> 270 ms warm; the warm `jaxwing
+design` of the A320 2.63-2.94 s -> 2.40-2.49 s (stability report 0.38-0.60 ->
+0.36-0.38 s), its JSON equal to 2.2e-8. But the value and total derivatives of the
+OpenAeroStruct tube wing (60 elements and 60 panels per side, dense 366-DOF
+Jacobians) 615 -> 964 ms, and the 1000-panel VLM solve + gradient 1.21 -> 1.31 s: those
+keep YNNPACK. So the sizing step, its vmapped batch, the stability matrices and the
+optimiser's programs use `small_dots=True`, and `design_jit`'s default keeps it.
 
 The options are fields of XLA's DebugOptions, which all backends share; only the CPU
 compiler reads them (not yet tried on a GPU: this project's sessions had none). JAX
@@ -47,13 +53,19 @@ except ImportError:  # a JAX without it: never pass the options
         return False
 
 #: XLA compiler options of the design programs (see the module docstring).
-DESIGN_PROGRAM_OPTIONS = {"xla_cpu_use_fusion_emitters": False, "xla_cpu_experimental_ynn_fusion_type": ""}
+DESIGN_PROGRAM_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+#: Added with `design_jit(..., small_dots=True)`: no YNNPACK library fusions.
+SMALL_DOT_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
 
 
-def design_jit(fun):
-    """`equinox.filter_jit(fun)`, compiled with `DESIGN_PROGRAM_OPTIONS` when called at
-    the top level (see the module docstring)."""
-    top = eqx.filter_jit(fun, compiler_options=DESIGN_PROGRAM_OPTIONS)
+def design_jit(fun=None, *, small_dots: bool = False):
+    """`equinox.filter_jit(fun)`, compiled with `DESIGN_PROGRAM_OPTIONS` (and with
+    `small_dots`, `SMALL_DOT_OPTIONS`) when called at the top level (see the module
+    docstring). Also a decorator: `@design_jit` or `@design_jit(small_dots=True)`."""
+    if fun is None:
+        return functools.partial(design_jit, small_dots=small_dots)
+    options = {**DESIGN_PROGRAM_OPTIONS, **(SMALL_DOT_OPTIONS if small_dots else {})}
+    top = eqx.filter_jit(fun, compiler_options=options)
     nested = eqx.filter_jit(fun)
 
     @functools.wraps(fun)

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxwing import design_jit
-from jaxwing._compile import DESIGN_PROGRAM_OPTIONS
+from jaxwing._compile import DESIGN_PROGRAM_OPTIONS, SMALL_DOT_OPTIONS
 
 
 def _f(x, n: int):
@@ -30,6 +30,16 @@ def test_design_jit_equals_filter_jit_at_top_level_and_nested():
 def test_design_jit_passes_its_options_to_the_compiler():
     x = jnp.ones(3)
     # XLA accepts the options on this backend (an unknown option is refused at compile time)
-    compiled = eqx.filter_jit(_f, compiler_options=DESIGN_PROGRAM_OPTIONS).lower(x, 2).compile()
-    np.testing.assert_allclose(compiled(x, 2), _f(x, 2), rtol=1e-15)
-    assert DESIGN_PROGRAM_OPTIONS == {"xla_cpu_use_fusion_emitters": False, "xla_cpu_experimental_ynn_fusion_type": ""}
+    for options in (DESIGN_PROGRAM_OPTIONS, {**DESIGN_PROGRAM_OPTIONS, **SMALL_DOT_OPTIONS}):
+        compiled = eqx.filter_jit(_f, compiler_options=options).lower(x, 2).compile()
+        np.testing.assert_allclose(compiled(x, 2), _f(x, 2), rtol=1e-15)
+    assert DESIGN_PROGRAM_OPTIONS == {"xla_cpu_use_fusion_emitters": False}
+    assert SMALL_DOT_OPTIONS == {"xla_cpu_experimental_ynn_fusion_type": ""}
+
+
+def test_design_jit_small_dots_is_the_same_function():
+    x = jnp.linspace(0.1, 1.0, 4)
+    for f in (design_jit(_f, small_dots=True), design_jit(small_dots=True)(_f)):
+        np.testing.assert_allclose(f(x, 3), _f(x, 3), rtol=1e-15)
+        g = jax.grad(lambda y: jnp.sum(f(y, 3)))(x)  # nested: a plain filter_jit inside grad
+        np.testing.assert_allclose(g, 3 * np.sin(x) ** 2 * np.cos(x) + np.arange(4, 0, -1), rtol=1e-13)

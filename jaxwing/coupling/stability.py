@@ -66,7 +66,7 @@ def _linearised_influence(model: AeroelasticModel, aero, flight: FlightState, q_
     return aero.influence(meshes, flight, reference=model.reference, validate=False)
 
 
-@design_jit
+@design_jit(small_dots=True)
 def _stiffness_matrices(model: AeroelasticModel, aero, flight: FlightState, q_red):
     influence = _linearised_influence(model, aero, flight, q_red)
     params = (model, aero, flight, Loads.zeros(model.structure), jnp.asarray(1.0), influence)
@@ -130,7 +130,7 @@ def aileron_effectiveness(model, aero, flight: FlightState, dead_loads: Loads, c
     return flex / rig
 
 
-@design_jit
+@design_jit(small_dots=True)
 def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control, x0):
     """K, Q, Q_d (per unit dynamic pressure), c_x, c_d linearised at the reduced state
     x0 (the jig: zeros; see module doc). `control`: the deflection's index, an integer

@@ -175,7 +175,7 @@ def _analyse_step(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero, 
     return t_new, ef, sol.alpha, sol.q, sol.loads, stats
 
 
-_analyse_core = design_jit(_analyse_step)
+_analyse_core = design_jit(_analyse_step, small_dots=True)
 
 
 def _static_free(dm: DesignModel) -> DesignModel:
@@ -183,7 +183,7 @@ def _static_free(dm: DesignModel) -> DesignModel:
     return dataclasses.replace(dm, names=())
 
 
-@design_jit
+@design_jit(small_dots=True)
 def _analyse_batch(dm: DesignModel, cases: LoadCase, t: WingboxThicknesses, aero, k_e, t_min, alpha0, q0):
     """`_analyse_core` vmapped over stacked cases (leading axis of `cases`, `t` with
     full-model element arrays (c, n_elem), `alpha0` (c,), `q0` (c, n_nodes, 6)); one

@@ -64,7 +64,7 @@ def lagrangian_value_and_grad(problem: WingboxProblem, z, lam, mu, warm: WarmSta
                                       jnp.asarray(mu, float), warm)
 
 
-@design_jit
+@design_jit(small_dots=True)
 def _lagrangian_value_and_grad(problem: WingboxProblem, z, lam, mu, warm: WarmStart):
     def phi(z):
         ev = problem.evaluate(problem.from_vector(z), warm)

@@ -402,7 +402,7 @@ def evaluate_jit(problem: WingboxProblem, x: DesignVariables, warm: WarmStart | 
     return _evaluate_jit(problem, x, problem.cold_start() if warm is None else warm)
 
 
-@design_jit
+@design_jit(small_dots=True)
 def _evaluate_jit(problem: WingboxProblem, x: DesignVariables, warm: WarmStart) -> Evaluation:
     return problem.evaluate(x, warm)
 
