@@ -330,14 +330,21 @@ def _joint_supports(aircraft, name: str, axis: ElasticAxis):
     return out
 
 
-def case_flight(case: LoadCase, full_span: bool = False) -> FlightState:
-    """The `FlightState` of a load case at alpha = 0 (the trim finds alpha), no
-    rotation rates: a roll case is the initial (maximum acceleration) roll with full
-    aileron, its rolling moment reacted at the clamped wing root."""
+def check_case_model(case: LoadCase, full_span: bool) -> None:
+    """Raise `JaxwingInputError` when `case` cannot run on the model: an antisymmetric
+    case (roll, lateral gust) on a half model. The check of `case_flight`, without
+    building the flight state (a few ms of eager atmosphere arithmetic per call)."""
     if not case.symmetric and not full_span:
         raise JaxwingInputError(
             f"load case {case.name!r}: antisymmetric (roll / lateral gust) cases need the full-span "
             "model, which the design pipeline does not build yet")
+
+
+def case_flight(case: LoadCase, full_span: bool = False) -> FlightState:
+    """The `FlightState` of a load case at alpha = 0 (the trim finds alpha), no
+    rotation rates: a roll case is the initial (maximum acceleration) roll with full
+    aileron, its rolling moment reacted at the clamped wing root."""
+    check_case_model(case, full_span)
     defl = case.control_deflections_rad
     if defl.shape[-1] == 0:  # no controls: the VLM indexes a one-entry array (unused)
         defl = jnp.zeros(1)

@@ -54,7 +54,15 @@ from jaxwing._checks import JaxwingInputError, trusted_inputs
 from jaxwing._compile import design_jit
 from jaxwing.aerodynamics.vlm import VortexLattice
 from jaxwing.coupling.equilibrium import CoupledNewton, solve_aeroelastic
-from jaxwing.design.build import DesignModel, case_flight, dead_loads, fold_half, lift_target, unfold_half
+from jaxwing.design.build import (
+    DesignModel,
+    case_flight,
+    check_case_model,
+    dead_loads,
+    fold_half,
+    lift_target,
+    unfold_half,
+)
 from jaxwing.design.mass import WingMass, wing_mass
 from jaxwing.loads.cases import LoadCase, stack_load_cases
 from jaxwing.structures.section import SEED_K_E, SEED_T_MIN, WingboxThicknesses, size_wingbox
@@ -212,7 +220,7 @@ def analyse_cases(dm: DesignModel, cases, ts, aero=None, *, k_e=SEED_K_E, t_min=
     aero = aero or default_aero()
     cases = list(cases)
     for c in cases:
-        case_flight(c, dm.full_span)  # antisymmetric cases on a half model: a clear error
+        check_case_model(c, dm.full_span)
     stacked = stack_load_cases(cases)
     tt = _stack_t([unfold_half(dm, t) for t in ts])
     a0 = jnp.asarray([0.0] * len(cases) if alpha0 is None else alpha0, float)
@@ -314,7 +322,7 @@ def analyse_case(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero=No
 
     Raises `JaxwingInputError` naming the case when the equilibrium does not converge."""
     aero = aero or default_aero()
-    case_flight(case, dm.full_span)  # antisymmetric cases on a half model: a clear error
+    check_case_model(case, dm.full_span)
     t = unfold_half(dm, t)
     a0 = jnp.asarray(0.0 if alpha0 is None else alpha0, float)
     q_start = jnp.zeros((dm.aero.structure.n_nodes, 6)) if q0 is None else jnp.asarray(q0, float)
