@@ -20,6 +20,7 @@ cache, so a check inside a hot jitted step would mean recompiling it in every ru
 from __future__ import annotations
 
 import contextlib
+import contextvars
 
 import equinox as eqx
 import jax
@@ -39,24 +40,27 @@ def _fail(name: str, reason: str):
     raise JaxwingInputError(f"{name}: {reason}")
 
 
-_TRUSTED = [False]
+# A context variable, so that each thread has its own: the CLI traces two load cases in
+# two threads at once, and a shared flag let one thread's exit from `trusted_inputs()`
+# put the checks (host callbacks) back into the other's program, which then neither hit
+# nor entered the persistent cache (a 16-18 s recompile in most second runs).
+_TRUSTED = contextvars.ContextVar("jaxwing_trusted_inputs", default=False)
 
 
 @contextlib.contextmanager
 def trusted_inputs():
     """While tracing inside this block, `run_time_check` adds no check (see the module
     docstring). Concrete inputs are still checked in Python."""
-    previous = _TRUSTED[0]
-    _TRUSTED[0] = True
+    token = _TRUSTED.set(True)
     try:
         yield
     finally:
-        _TRUSTED[0] = previous
+        _TRUSTED.reset(token)
 
 
 def run_time_check(x, pred, msg: str):
     """`equinox.error_if(x, pred, msg)`, or `x` itself inside `trusted_inputs()`."""
-    return x if _TRUSTED[0] else eqx.error_if(x, pred, msg)
+    return x if _TRUSTED.get() else eqx.error_if(x, pred, msg)
 
 
 def check_finite(name: str, x):

@@ -43,3 +43,45 @@ def test_design_jit_small_dots_is_the_same_function():
         np.testing.assert_allclose(f(x, 3), _f(x, 3), rtol=1e-15)
         g = jax.grad(lambda y: jnp.sum(f(y, 3)))(x)  # nested: a plain filter_jit inside grad
         np.testing.assert_allclose(g, 3 * np.sin(x) ** 2 * np.cos(x) + np.arange(4, 0, -1), rtol=1e-13)
+
+
+def _traces_a_check() -> bool:
+    """Whether `run_time_check` puts its `error_if` into a trace here (the predicate
+    `x < 0` is traced either way)."""
+    from jaxwing._checks import run_time_check
+
+    jaxpr = jax.make_jaxpr(lambda x: run_time_check(x, x < 0.0, "x: negative"))(1.0)
+    return any(e.primitive.name != "lt" for e in jaxpr.eqns)
+
+
+def test_trusted_inputs_is_per_thread():
+    """Two threads tracing at once (the CLI's two workers): one leaving
+    `trusted_inputs()` must not put the checks (host callbacks, which keep a program
+    out of the persistent cache) back into the other's trace."""
+    import threading
+
+    from jaxwing._checks import trusted_inputs
+
+    a_inside, b_left = threading.Event(), threading.Event()
+    seen = {}
+
+    def a():
+        with trusted_inputs():
+            a_inside.set()
+            b_left.wait(30)
+            seen["a, after b left"] = _traces_a_check()
+
+    def b():
+        a_inside.wait(30)
+        with trusted_inputs():
+            seen["b, inside"] = _traces_a_check()
+        seen["b, after leaving"] = _traces_a_check()
+        b_left.set()
+
+    threads = [threading.Thread(target=a), threading.Thread(target=b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert seen == {"b, inside": False, "a, after b left": False, "b, after leaving": True}
+    assert _traces_a_check()  # this thread never entered
