@@ -477,9 +477,18 @@ def test_geometry_runs_under_jit_and_vmap():
         _cranked(bad)
     with pytest.raises(Exception, match="chord is not positive"):
         jax.block_until_ready(mesh_of(jnp.asarray(bad)))
-    swap = eqx.tree_at(lambda s: s.partitions[1].tip_rear_spar, _cranked(X0), jnp.asarray(0.1))  # skips checks
+    # eqx.tree_at skips the construction checks: a concrete surface is checked again on
+    # the host before the jitted geometry (which then traces without its guards), a
+    # traced one by the guards at run time
+    swap = lambda v: eqx.tree_at(lambda s: s.partitions[1].tip_rear_spar, _cranked(X0), v)  # noqa: E731
+    with pytest.raises(JaxwingInputError, match="partition 1: tip_front_spar: must lie ahead of tip_rear_spar"):
+        elastic_axis(swap(jnp.asarray(0.1)))
+    with pytest.raises(JaxwingInputError, match="partition 1: tip_front_spar: must lie ahead of tip_rear_spar"):
+        surface_mesh(swap(jnp.asarray(0.1)))
     with pytest.raises(Exception, match="front_spar < rear_spar"):
-        jax.block_until_ready(elastic_axis(swap).nodes)
+        jax.block_until_ready(jax.jit(lambda v: elastic_axis(swap(v)).nodes)(jnp.asarray(0.1)))
+    same = swap(_cranked(X0).partitions[1].tip_rear_spar)  # unchanged: the host check lets it through
+    np.testing.assert_allclose(A(elastic_axis(same).nodes), A(elastic_axis(_cranked(X0)).nodes), rtol=1e-15)
 
 
 # ------------------------------------------------------------------ aircraft files

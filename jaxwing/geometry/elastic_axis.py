@@ -27,15 +27,17 @@ leading edge). Section data are taken at the element's mid-station.
 
 from __future__ import annotations
 
+import contextlib
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from jaxwing._checks import JaxwingInputError, run_time_check
+from jaxwing._checks import JaxwingInputError, run_time_check, trusted_inputs
 from jaxwing.geometry.mesh import _MIRROR, span_stations, station_edges
-from jaxwing.geometry.planform import LiftingSurface, sections
+from jaxwing.geometry.planform import LiftingSurface, checked_on_host, sections
 
 
 class ElasticAxis(eqx.Module):
@@ -128,11 +130,19 @@ def elastic_axis(surface: LiftingSurface, strips_per_element: int = 1, full_span
     k = strips_per_element
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
         raise JaxwingInputError(f"strips_per_element: must be an int >= 1, got {k!r}")
-    return _elastic_axis(surface, int(k), bool(full_span))
+    return _elastic_axis(surface, int(k), bool(full_span), checked_on_host(surface))
 
 
 @eqx.filter_jit
-def _elastic_axis(surface: LiftingSurface, k: int, full_span: bool) -> ElasticAxis:
+def _elastic_axis(surface: LiftingSurface, k: int, full_span: bool, trusted: bool) -> ElasticAxis:
+    """`trusted` (static): the surface was checked on the host (`checked_on_host`) and
+    is traced under `trusted_inputs()`; it keys the compilation apart from a traced
+    surface's, which keeps its run-time guards."""
+    with trusted_inputs() if trusted else contextlib.nullcontext():
+        return _axis(surface, k, full_span)
+
+
+def _axis(surface: LiftingSurface, k: int, full_span: bool) -> ElasticAxis:
     part, t, node_st, elem_st = _structure(surface, k)
     parts = surface.partitions
     lerp = lambda name_r, name_t, pk, tt: (1.0 - tt) * jnp.stack([getattr(p, name_r) for p in parts])[pk] \

@@ -24,15 +24,17 @@ control that ends up with no panel is an error.
 
 from __future__ import annotations
 
+import contextlib
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from jaxwing._checks import JaxwingInputError, run_time_check
+from jaxwing._checks import JaxwingInputError, run_time_check, trusted_inputs
 from jaxwing.aerodynamics.interface import SurfaceMesh
-from jaxwing.geometry.planform import LiftingSurface, _concrete, sections
+from jaxwing.geometry.planform import LiftingSurface, _concrete, checked_on_host, sections
 
 _MIRROR = np.array([1.0, -1.0, 1.0])
 
@@ -131,10 +133,13 @@ def _half_arrays(surface: LiftingSurface):
 
 
 @eqx.filter_jit
-def _mesh_arrays(surface: LiftingSurface, mode: str):
+def _mesh_arrays(surface: LiftingSurface, mode: str, trusted: bool):
     """(vertices, camber, index, gain), per-control `covered` flags, `off_plane` flag;
-    mode "half", "full" (left tip to right tip) or "mirror" (the mirror image alone)."""
-    vertices, camber, index, gain, gain_left, covered = _half_arrays(surface)
+    mode "half", "full" (left tip to right tip) or "mirror" (the mirror image alone);
+    `trusted` (static): the surface was checked on the host (`checked_on_host`) and is
+    traced under `trusted_inputs()`; it keys the compilation apart from a traced one's."""
+    with trusted_inputs() if trusted else contextlib.nullcontext():
+        vertices, camber, index, gain, gain_left, covered = _half_arrays(surface)
     off_plane = jnp.zeros((), bool)
     if mode == "half":
         return (vertices, camber, index, gain), covered, off_plane
@@ -152,7 +157,7 @@ def _checked(surface: LiftingSurface, mode: str):
     """Mesh arrays, with a control that covers no panel, or a full-span mesh of a
     surface whose root is off the plane y = 0, raised as an error (at run time under
     an outer jit)."""
-    arrays, covered, off_plane = _mesh_arrays(surface, mode)
+    arrays, covered, off_plane = _mesh_arrays(surface, mode, checked_on_host(surface))
     problems = [(~covered[k], f"surface {surface.name!r} control {c.name!r}: covers no panel of the mesh: "
                  f"refine n_span or n_chord") for k, c in enumerate(surface.controls)]
     problems.append((off_plane, f"surface {surface.name!r}: root_leading_edge: a full-span mesh needs the root "

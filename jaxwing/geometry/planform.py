@@ -295,6 +295,22 @@ def _validate(s: LiftingSurface):
         spans.append((c.name, float(c.eta_start), float(c.eta_end)))
 
 
+def checked_on_host(surface: LiftingSurface) -> bool:
+    """True for a concrete `surface`, after checking it on the host (`_validate`, so a
+    surface changed since construction, e.g. by `eqx.tree_at`, is checked too); False
+    for a traced one.
+
+    The jitted geometry programs (`surface_mesh`, `elastic_axis`) take this as a static
+    flag and trace a host-checked surface under `trusted_inputs()`: with their run-time
+    guards (host callbacks) they were recompiled in every run, because JAX never writes
+    a program with a host callback to the persistent cache. A traced surface keeps its
+    guards (a separate compilation, keyed by the flag)."""
+    if not _concrete(surface):
+        return False
+    _validate(surface)
+    return True
+
+
 # -------------------------------------------------------------------------- sections
 
 
