@@ -38,6 +38,10 @@ accepts compiler options on top-level programs only: called
 inside another transformation (an outer jit, grad or vmap), a `design_jit` function is
 a plain `equinox.filter_jit` one, inlined into the outer program and compiled with the
 outer program's options.
+
+At the top level a `design_jit` call also goes through `jaxwing._program_cache`: when
+enabled (the CLI does, next to XLA's persistent cache), the traced program is exported
+to disk and a later process loads it instead of tracing and lowering it again.
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ from __future__ import annotations
 import functools
 
 import equinox as eqx
+
+from jaxwing import _program_cache
 
 try:  # True when no JAX transformation is being traced
     from jax._src.core import trace_state_clean as _top_level
@@ -70,6 +76,8 @@ def design_jit(fun=None, *, small_dots: bool = False):
 
     @functools.wraps(fun)
     def call(*args, **kwargs):
-        return (top if _top_level() else nested)(*args, **kwargs)
+        if _top_level():
+            return _program_cache.call(fun, options, top, args, kwargs)
+        return nested(*args, **kwargs)
 
     return call

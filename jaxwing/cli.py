@@ -620,7 +620,8 @@ def _enable_compilation_cache() -> None:
     another with the same mesh) skips most of it. The directory is `$JAXWING_CACHE_DIR`
     (empty: no cache), else `~/.cache/jaxwing/xla`; a cache the caller already set (the
     test suite does) is left alone. Entries are keyed by the program, the jax version
-    and the flags, so a stale one is never used."""
+    and the flags, so a stale one is never used. The exported design programs go to
+    its `programs` subdirectory (`jaxwing._program_cache`, keyed by the sources too)."""
     import jax
 
     if jax.config.jax_compilation_cache_dir:
@@ -632,6 +633,11 @@ def _enable_compilation_cache() -> None:
         # operations while building the models (30-40 ms to compile each, a few ms to
         # load). A320, second run with the cache: model setup 8.0 s -> 4.5-4.9 s.
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        # and the traced design programs themselves (jaxwing._program_cache), so that
+        # a second run neither traces nor lowers them
+        from jaxwing import _program_cache
+
+        _program_cache.enable(os.path.join(path, "programs"))
 
 
 def main(argv=None) -> int:

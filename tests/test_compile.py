@@ -5,6 +5,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxwing import design_jit
 from jaxwing._compile import DESIGN_PROGRAM_OPTIONS, SMALL_DOT_OPTIONS
@@ -85,3 +86,99 @@ def test_trusted_inputs_is_per_thread():
         t.join(60)
     assert seen == {"b, inside": False, "a, after b left": False, "b, after leaving": True}
     assert _traces_a_check()  # this thread never entered
+
+
+# ------------------------------------------------------------- the program cache
+
+
+def _step(x, w, n: int, label: str):
+    """A small 'design program': arrays, a static int, non-array outputs."""
+    return {"y": jnp.cumsum(jnp.sin(x) ** n) @ w, "label": label, "n": n}, jnp.linalg.solve(w, x)
+
+
+def _checked_step(x):
+    return eqx.error_if(x, x < 0.0, "x: negative")  # a host callback: does not export
+
+
+@pytest.fixture
+def program_cache(tmp_path):
+    from jaxwing import _program_cache as pc
+
+    pc.disable()
+    pc.enable(tmp_path, packages=(__name__.split(".")[0],))
+    before = dict(pc.stats)
+    yield pc, tmp_path, lambda: {k: pc.stats[k] - before[k] for k in before}
+    pc.disable()
+
+
+def _expected(x, w, n):
+    return np.cumsum(np.sin(x) ** n) @ w, np.linalg.solve(w, x)
+
+
+def test_program_cache_exports_once_then_loads_the_same_program(program_cache):
+    pc, directory, counts = program_cache
+    x, w = jnp.linspace(0.1, 1.0, 4), jnp.eye(4) * 2.0 + 0.1
+    f = design_jit(_step)
+    out, solved = f(x, w, 3, "a")
+    y, s = _expected(np.asarray(x), np.asarray(w), 3)
+    np.testing.assert_allclose(out["y"], y, rtol=1e-14)
+    np.testing.assert_allclose(solved, s, rtol=1e-14)
+    assert out["label"] == "a" and out["n"] == 3  # static outputs come back as they were
+    assert counts() == {"exported": 1, "loaded": 0, "unsupported": 0}
+    f(x + 1.0, w, 3, "a")  # same signature: held in memory
+    assert counts()["exported"] == 1 and len(list(directory.iterdir())) == 1
+    # a new process (memory forgotten) loads the file instead of tracing
+    pc.disable()
+    pc.enable(directory, packages=(__name__.split(".")[0],))
+    out2, solved2 = f(x, w, 3, "a")
+    assert counts() == {"exported": 1, "loaded": 1, "unsupported": 0}
+    np.testing.assert_array_equal(out2["y"], out["y"])
+    np.testing.assert_array_equal(solved2, solved)
+    # another static value or shape is another program
+    np.testing.assert_allclose(f(x, w, 2, "a")[0]["y"], _expected(np.asarray(x), np.asarray(w), 2)[0], rtol=1e-14)
+    assert f(x, w, 3, "b")[0]["label"] == "b"
+    f(jnp.ones(3), jnp.eye(3), 3, "a")
+    assert counts()["exported"] == 4 and len(list(directory.iterdir())) == 4
+
+
+def test_program_cache_keeps_to_the_plain_path_where_it_cannot_be_sure(program_cache):
+    pc, directory, counts = program_cache
+    x, w = jnp.linspace(0.1, 1.0, 4), jnp.eye(4)
+    # a host callback does not export: run as before, its check still raises
+    g = design_jit(_checked_step)
+    np.testing.assert_array_equal(g(x), x)
+    with pytest.raises(Exception, match="x: negative"):
+        jax.block_until_ready(g(-x))
+    assert counts()["unsupported"] == 1
+    # a closure or a callable static argument: never to disk
+    k = 2.0
+    np.testing.assert_allclose(design_jit(lambda y: k * y)(x), 2.0 * x, rtol=1e-15)
+    np.testing.assert_allclose(design_jit(_step)(x, w, 3, np.sin)[1], x, rtol=1e-15)
+    # inside a transformation: the plain nested jit
+    np.testing.assert_allclose(jax.jit(lambda y: design_jit(_step)(y, w, 2, "a")[1])(x), x, rtol=1e-15)
+    assert counts() == {"exported": 0, "loaded": 0, "unsupported": 1}
+    assert not list(directory.iterdir())
+
+
+def test_program_cache_serves_a_second_process(tmp_path):
+    """The real case: two processes, the second loads what the first exported."""
+    import subprocess
+    import sys
+    import textwrap
+
+    (tmp_path / "prog_mod.py").write_text(textwrap.dedent("""
+        import sys
+        import jax.numpy as jnp
+        import jaxwing
+        from jaxwing import _program_cache as pc
+
+        def step(x, n: int):
+            return jnp.cumsum(x ** n)
+
+        pc.enable(sys.argv[1], packages=("prog_mod", "__main__"))
+        print(float(jaxwing.design_jit(step)(jnp.arange(4.0), 2)[-1]), pc.stats["exported"], pc.stats["loaded"])
+    """))
+    runs = [subprocess.run([sys.executable, str(tmp_path / "prog_mod.py"), str(tmp_path / "cache")],
+                           capture_output=True, text=True, timeout=120, cwd=tmp_path) for _ in range(2)]
+    assert [r.returncode for r in runs] == [0, 0], runs[0].stderr[-2000:]
+    assert [r.stdout.split() for r in runs] == [["14.0", "1", "0"], ["14.0", "0", "1"]]
