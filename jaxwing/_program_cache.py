@@ -46,6 +46,10 @@ import numpy as np
 
 _FORMAT = "jaxwing-program-1"
 _SUFFIX = ".jaxwing-program"
+#: Files kept in the directory: after a write the oldest beyond this are removed (an
+#: edited source or a new version keys new files; an A320 design writes four of
+#: about 1 MB each).
+MAX_FILES = 64
 
 _directory: Path | None = None
 _packages: tuple = ("jaxwing",)
@@ -234,6 +238,13 @@ def _write(path: Path, exported, out_tree, out_static) -> None:
     with os.fdopen(fd, "wb") as f:
         f.write(blob)
     os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
+    _prune(path.parent)
+
+
+def _prune(directory: Path) -> None:
+    files = sorted(directory.glob("*" + _SUFFIX), key=lambda p: p.stat().st_mtime)
+    for p in files[:max(0, len(files) - MAX_FILES)]:
+        p.unlink(missing_ok=True)
 
 
 def _read(path: Path):

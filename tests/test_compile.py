@@ -139,6 +139,13 @@ def test_program_cache_exports_once_then_loads_the_same_program(program_cache):
     assert f(x, w, 3, "b")[0]["label"] == "b"
     f(jnp.ones(3), jnp.eye(3), 3, "a")
     assert counts()["exported"] == 4 and len(list(directory.iterdir())) == 4
+    # the directory stays bounded: the oldest files go first
+    pc.MAX_FILES, kept = 2, pc.MAX_FILES
+    try:
+        f(jnp.ones(2), jnp.eye(2), 3, "a")
+    finally:
+        pc.MAX_FILES = kept
+    assert len(list(directory.iterdir())) == 2
 
 
 def test_program_cache_keeps_to_the_plain_path_where_it_cannot_be_sure(program_cache):
