@@ -197,13 +197,18 @@ def _key(fun, options, treedef, avals, static) -> str:
 def _load_or_export(fun, options, treedef, avals, static):
     path = _directory / (_key(fun, options, treedef, avals, static) + _SUFFIX)
     try:
+        loaded = None
         if path.exists():
-            exported, out_tree, out_static = _read(path)
-            stats["loaded"] += 1
-        else:
-            exported, out_tree, out_static = _export(fun, treedef, avals, static)
-            _write(path, exported, out_tree, out_static)
+            try:
+                loaded = _read(path)
+                stats["loaded"] += 1
+            except Exception:  # noqa: BLE001  (truncated, another format): export it anew
+                path.unlink(missing_ok=True)
+        if loaded is None:
+            loaded = _export(fun, treedef, avals, static)
+            _write(path, *loaded)
             stats["exported"] += 1
+        exported, out_tree, out_static = loaded
         compiled = jax.jit(exported.call).lower(*avals).compile(compiler_options=options or None)
     except Exception:  # noqa: BLE001  (anything that does not export runs as before)
         stats["unsupported"] += 1

@@ -134,11 +134,18 @@ def test_program_cache_exports_once_then_loads_the_same_program(program_cache):
     assert counts() == {"exported": 1, "loaded": 1, "unsupported": 0}
     np.testing.assert_array_equal(out2["y"], out["y"])
     np.testing.assert_array_equal(solved2, solved)
+    # an unreadable file (truncated, another format) is replaced, not trusted
+    (path,) = directory.iterdir()
+    path.write_bytes(b"not a program")
+    pc.disable()
+    pc.enable(directory, packages=(__name__.split(".")[0],))
+    np.testing.assert_array_equal(f(x, w, 3, "a")[0]["y"], out["y"])
+    assert counts() == {"exported": 2, "loaded": 1, "unsupported": 0} and path.read_bytes() != b"not a program"
     # another static value or shape is another program
     np.testing.assert_allclose(f(x, w, 2, "a")[0]["y"], _expected(np.asarray(x), np.asarray(w), 2)[0], rtol=1e-14)
     assert f(x, w, 3, "b")[0]["label"] == "b"
     f(jnp.ones(3), jnp.eye(3), 3, "a")
-    assert counts()["exported"] == 4 and len(list(directory.iterdir())) == 4
+    assert counts()["exported"] == 5 and len(list(directory.iterdir())) == 4
     # the directory stays bounded: the oldest files go first
     pc.MAX_FILES, kept = 2, pc.MAX_FILES
     try:
