@@ -25,6 +25,9 @@ arguments are plain values (numbers, strings, flags, tuples of them) inside jaxw
 and equinox's containers; anything else (a user's function, a callable in a static
 field) runs by the plain `equinox.filter_jit` path, as do programs that do not export
 (a host callback, a custom call without a stable export, outputs that do not pickle).
+Such a program leaves an empty `.unsupported` file under its key, so that later
+processes take the plain path at once instead of tracing it again only to fail (a host
+callback fails at serialisation, after tracing and lowering).
 
 The files hold pickles (the output structure; `PyTreeDef`s of equinox modules do not
 pickle themselves): load only a directory you own, as with any cache.
@@ -46,6 +49,7 @@ import numpy as np
 
 _FORMAT = "jaxwing-program-1"
 _SUFFIX = ".jaxwing-program"
+_UNSUPPORTED_SUFFIX = ".unsupported"
 #: Files kept in the directory: after a write the oldest beyond this are removed (an
 #: edited source or a new version keys new files; an A320 design writes four of
 #: about 1 MB each).
@@ -196,6 +200,10 @@ def _key(fun, options, treedef, avals, static) -> str:
 
 def _load_or_export(fun, options, treedef, avals, static):
     path = _directory / (_key(fun, options, treedef, avals, static) + _SUFFIX)
+    marker = path.with_suffix(_UNSUPPORTED_SUFFIX)
+    if marker.exists():  # tried before and it did not export: straight to the plain path
+        stats["unsupported"] += 1
+        return _UNSUPPORTED
     try:
         loaded = None
         if path.exists():
@@ -212,6 +220,9 @@ def _load_or_export(fun, options, treedef, avals, static):
         compiled = jax.jit(exported.call).lower(*avals).compile(compiler_options=options or None)
     except Exception:  # noqa: BLE001  (anything that does not export runs as before)
         stats["unsupported"] += 1
+        # Remembered, so that later processes do not trace it once more only to fail
+        # again (a host callback fails at serialisation, after tracing and lowering).
+        marker.touch()
         return _UNSUPPORTED
     return _Program(compiled, out_tree, out_static)
 
@@ -247,7 +258,8 @@ def _write(path: Path, exported, out_tree, out_static) -> None:
 
 
 def _prune(directory: Path) -> None:
-    files = sorted(directory.glob("*" + _SUFFIX), key=lambda p: p.stat().st_mtime)
+    files = [p for p in directory.iterdir() if p.suffix in (_SUFFIX, _UNSUPPORTED_SUFFIX)]
+    files.sort(key=lambda p: p.stat().st_mtime)
     for p in files[:max(0, len(files) - MAX_FILES)]:
         p.unlink(missing_ok=True)
 

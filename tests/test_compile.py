@@ -171,7 +171,18 @@ def test_program_cache_keeps_to_the_plain_path_where_it_cannot_be_sure(program_c
     # inside a transformation: the plain nested jit
     np.testing.assert_allclose(jax.jit(lambda y: design_jit(_step)(y, w, 2, "a")[1])(x), x, rtol=1e-15)
     assert counts() == {"exported": 0, "loaded": 0, "unsupported": 1}
-    assert not list(directory.iterdir())
+    # the failed export is remembered: a later process does not try it again
+    (marker,) = directory.iterdir()
+    assert marker.suffix == ".unsupported" and marker.stat().st_size == 0
+    pc.disable()
+    pc.enable(directory, packages=(__name__.split(".")[0],))
+    tried = []
+    real_export, pc._export = pc._export, lambda *a: tried.append(a) or real_export(*a)
+    try:
+        np.testing.assert_array_equal(g(x), x)
+    finally:
+        pc._export = real_export
+    assert not tried and counts()["unsupported"] == 2
 
 
 def test_program_cache_serves_a_second_process(tmp_path):
