@@ -637,7 +637,10 @@ def _enable_compilation_cache() -> None:
         # a second run neither traces nor lowers them
         from jaxwing import _program_cache
 
-        _program_cache.enable(os.path.join(path, "programs"))
+        try:
+            _program_cache.enable(os.path.join(path, "programs"))
+        except OSError as e:  # an unwritable cache costs time, not the run
+            print(f"jaxwing: note: no program cache in {path}: {e}", file=sys.stderr)
 
 
 def main(argv=None) -> int:
