@@ -21,7 +21,12 @@ Jacobian is timed on fewer directions (--full-dirs, default 25) and scaled linea
 Medians are printed as asked; the minimum of solve + gradient is printed too, because
 on a shared machine the median mostly measures the other jobs.
 
+`--kernels` picks the Biot-Savart kernels (`VortexLattice.kernels`): auto (default:
+the native C++ kernels from about 200 panels where they are available), native, jax;
+`--kernels jax native` times both, one after the other, for a side by side.
+
 Usage: python benchmarks/bench_aerodynamics.py [--sizes 100 500 1000 4000] [--reps 5] [--frozen]
+       [--kernels auto|native|jax ...]
 Timings are wall-clock medians after one warm-up call, on whatever machine runs this.
 """
 
@@ -83,6 +88,7 @@ def run_size(n, reps, method, mesh=None, gradient=True) -> list:
     N = nc * ns
     kw = dict(repeats=reps, group="vlm", size=f"{N} panels ({nc} x {ns})")
     tf, _ = time_call(f"VLM solve, {N} panels", jax.jit(lambda v: solve(v).CL), mesh.vertices, **kw)
+    tf.notes["kernels"] = "native" if _native(method, mesh) else "jax"
     tf.notes["AIC MiB"] = round(N * N * 8 / 2**20, 1)
     if not gradient:
         print(tf.row(), flush=True)
@@ -90,11 +96,19 @@ def run_size(n, reps, method, mesh=None, gradient=True) -> list:
     tg, _ = time_call(f"VLM gradient (strip lifts w.r.t. vertices), {N} panels", jax.jit(jax.grad(functional)),
                       mesh.vertices, **kw)
     tg.notes["gradient/forward"] = ratio(tg, tf)
-    print(f"{N:6d} panels ({nc:2d} x {ns:3d}) | compile solve {tf.compile_s:6.2f} s, gradient {tg.compile_s:6.2f} s | "
+    print(f"{N:6d} panels ({nc:2d} x {ns:3d}), {tf.notes['kernels']:6s} kernels | compile solve {tf.compile_s:6.2f} s, gradient {tg.compile_s:6.2f} s | "
           f"solve {tf.median_s * 1e3:8.1f} ms | gradient {tg.median_s * 1e3:8.1f} ms (x{tg.median_s / tf.median_s:4.1f}) | "
           f"solve + gradient {1e3 * (tf.median_s + tg.median_s):8.1f} ms (min {1e3 * (tf.min_s + tg.min_s):8.1f}) | "
           f"AIC {N * N * 8 / 2**20:6.1f} MiB", flush=True)
     return [tf, tg]
+
+
+def _native(method, mesh) -> bool:
+    """Whether `method` solves `mesh` with the native kernels."""
+    from jaxwing.aerodynamics import vlm
+    nc, ns = mesh.shape
+    ref, flight = _reference_and_flight(mesh)
+    return vlm._native_kernels(method, vlm._frame(method, (mesh,), flight), nc * ns)
 
 
 def run(quick: bool = False) -> list:
@@ -159,17 +173,20 @@ def main():
                    help="time the frozen-influence path (VortexLattice.influence) instead, default size 1000")
     p.add_argument("--full-dirs", type=int, default=25,
                    help="directions of the full path's jacfwd in --frozen (scaled to 250)")
+    p.add_argument("--kernels", nargs="+", default=["auto"], choices=["auto", "native", "jax"],
+                   help="Biot-Savart kernels of the assembled solve (VortexLattice.kernels)")
     a = p.parse_args()
-    method = VortexLattice(chunk_size=a.chunk, near_field_induced=not a.linear_forces)
     print(f"jax {jax.__version__}, backend {jax.default_backend()}, devices {jax.devices()}, chunk {a.chunk}, "
           f"near_field_induced {not a.linear_forces}")
-    if a.frozen:
-        sizes = a.sizes if a.sizes != [100, 500, 1000, 4000] else [1000]
-        for n in sizes:
-            run_frozen(n, a.reps, method, full_dirs=a.full_dirs)
-        return
-    for n in a.sizes:
-        run_size(n, a.reps, method)
+    for kernels in a.kernels:
+        method = VortexLattice(chunk_size=a.chunk, near_field_induced=not a.linear_forces, kernels=kernels)
+        if a.frozen:
+            sizes = a.sizes if a.sizes != [100, 500, 1000, 4000] else [1000]
+            for n in sizes:
+                run_frozen(n, a.reps, method, full_dirs=a.full_dirs)
+            continue
+        for n in a.sizes:
+            run_size(n, a.reps, method)
 
 
 if __name__ == "__main__":

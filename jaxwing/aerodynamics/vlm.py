@@ -67,7 +67,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive, check_range, check_shape, run_time_check
-from jaxwing.aerodynamics import vlm_kernels
+from jaxwing.aerodynamics import native, vlm_kernels
 from jaxwing.aerodynamics.interface import (
     AeroLoads,
     FlightState,
@@ -431,6 +431,13 @@ class VortexLattice(eqx.Module):
             onset flow is used (the linear theory; half the cost).
         max_mach: Mach numbers above this are refused (the linear compressible theory
             fails in transonic flow). Static.
+        kernels: the Biot-Savart kernels of the assembled solve (`solve` without an
+            `Influence`). "native": the C++ kernels of `jaxwing.aerodynamics.native`
+            (CPU; same values to rounding, a gradient several times cheaper; first
+            derivatives only, none w.r.t. `core_radius`); "jax": the JAX kernels (any
+            backend, any order); "auto" (default): native on a CPU where they are
+            available and the lattice has at least `native.AUTO_MIN_PAIRS`
+            point-filament pairs, else jax. Static.
     """
 
     core_radius: Float[Array, ""] = eqx.field(default=1e-6, converter=lambda x: jnp.asarray(x, float))
@@ -438,6 +445,7 @@ class VortexLattice(eqx.Module):
     chunk_size: int = eqx.field(static=True, default=128)
     near_field_induced: bool = eqx.field(static=True, default=True)
     max_mach: float = eqx.field(static=True, default=0.85)
+    kernels: str = eqx.field(static=True, default="auto")
 
     def __check_init__(self):
         if self.wake not in ("freestream", "body"):
@@ -446,6 +454,11 @@ class VortexLattice(eqx.Module):
             raise JaxwingInputError(f"chunk_size: must be a positive int, got {self.chunk_size!r}")
         if not 0.0 < self.max_mach < 1.0:
             raise JaxwingInputError(f"max_mach: must lie in (0, 1), got {self.max_mach!r}")
+        if self.kernels not in ("auto", "native", "jax"):
+            raise JaxwingInputError(f"kernels: must be 'auto', 'native' or 'jax', got {self.kernels!r}")
+        if self.kernels == "native" and not native.available():
+            raise JaxwingInputError("kernels='native': the native lattice kernels are not available here "
+                                    "(CPU backend and a C++ compiler needed; see jaxwing.aerodynamics.native)")
 
     def __call__(self, meshes, flight: FlightState, reference: Reference,
                  influence: Influence | None = None, *, validate: bool = True) -> AeroLoads:
@@ -666,13 +679,19 @@ def _solve(method: VortexLattice, meshes, flight: FlightState, reference: Refere
     def row(X, n):
         return _field(X, n, geoms, symmetric, stretch, d_stretched, core)
 
-    A = _chunked(row, (coll, normals), method.chunk_size)
     rhs = -jnp.sum(_onset(flight, reference, fr.v_inf, coll) * normals, axis=-1)
-    gamma = jnp.linalg.solve(A, rhs)
+    use_native = _native_kernels(method, fr, coll.shape[0])
+    if use_native:
+        gamma, A = _native_gamma(method, fr, coll, normals, rhs)
+    else:
+        A = _chunked(row, (coll, normals), method.chunk_size)
+        gamma = jnp.linalg.solve(A, rhs)
     residual = jnp.max(jnp.abs(A @ gamma - rhs)) / jnp.maximum(jnp.max(jnp.abs(rhs)), 1e-300)
 
     mid = _cat(geoms, "midpoints")
-    if method.near_field_induced:
+    if method.near_field_induced and use_native:
+        v_ind = _native_velocity(method, fr, mid, gamma)
+    elif method.near_field_induced:
         idx = jnp.arange(mid.shape[0])
         def vel(X, i):
             return jnp.stack([vk @ gamma for vk in _velocity_components(X, geoms, symmetric, stretch, d_stretched,
@@ -682,6 +701,81 @@ def _solve(method: VortexLattice, meshes, flight: FlightState, reference: Refere
     else:
         v_ind = jnp.zeros_like(mid)
     return _finish(meshes, fr, flight, reference, gamma, v_ind, residual)
+
+
+# ------------------------------------------------------------ native-kernel assembly
+
+
+def _native_kernels(method: VortexLattice, fr: _Frame, n_points: int) -> bool:
+    """Whether the assembled solve uses the native kernels (static: from shapes)."""
+    if method.kernels == "jax" or (method.kernels == "auto" and not native.available()):
+        return False
+    if method.kernels == "native":
+        return True
+    n_filaments = sum(nc * ns + nc * (ns + 1) + ns + 1 for nc, ns in (g.areas.shape for g in fr.geoms))
+    pairs = n_points * n_filaments * (2 if any(fr.symmetric) else 1)
+    return pairs >= native.AUTO_MIN_PAIRS
+
+
+def _surface_lattices(fr: _Frame):
+    """Per surface: (nodes (K, 3) stretched, static (ia, ib, il), (nc, ns), symmetric)."""
+    out = []
+    for g, sym in zip(fr.geoms, fr.symmetric):
+        nc, ns = g.areas.shape
+        ia, ib, il, _, _ = _surface_filaments(np.zeros((nc, ns)))
+        out.append(((g.edge_points * fr.stretch).reshape(-1, 3), (ia, ib, il), (nc, ns), sym))
+    return out
+
+
+def _split_gamma(gamma, lattices):
+    sizes = np.cumsum([nc * ns for _, _, (nc, ns), _ in lattices])[:-1]
+    return [gk.reshape(shape) for gk, (_, _, shape, _) in zip(jnp.split(gamma, sizes), lattices)]
+
+
+def _native_gamma(method: VortexLattice, fr: _Frame, coll, normals, rhs):
+    """Circulation (N,) and influence matrix (N, N) with the native kernels: the matrix
+    from the per-filament wash fields (constants: its LU serves the solve and, transposed,
+    the adjoint), the derivatives through `lax.custom_linear_solve` with the matvec
+    sum_f s_f(Gamma) w_i . v_f(X_i), whose tangent w.r.t. the geometry is the native
+    coefficient kernel's (`native.lattice_wash`)."""
+    Xs, Ws, d, core = coll * fr.stretch, normals * fr.stretch, fr.wake_dir_stretched, method.core_radius
+    lattices = _surface_lattices(fr)
+    blocks = []
+    for E, idx, (nc, ns), sym in lattices:
+        phi, psi = native.wash_fields(Xs, Ws, E, d, idx, core, sym)
+        C, nb = Xs.shape[0], nc * ns
+        legs = _trailing_legs(phi[:, nb:].reshape(C, nc, ns + 1), psi)
+        blocks.append((phi[:, :nb].reshape(C, nc, ns) + legs[:, :, 1:] - legs[:, :, :-1]).reshape(C, nb))
+    A = jnp.concatenate(blocks, axis=1)
+    lu_piv = jax.scipy.linalg.lu_factor(A)
+
+    def matvec(g):
+        out = 0.0
+        for G, (E, idx, _, sym) in zip(_split_gamma(g, lattices), lattices):
+            _, _, _, s, s_l = _surface_filaments(G)
+            out = out + native.lattice_wash(Xs, Ws, E, d, s, s_l, idx, core, sym)
+        return out
+
+    gamma = jax.lax.custom_linear_solve(
+        matvec, rhs,
+        solve=lambda _, b: jax.scipy.linalg.lu_solve(lu_piv, b),
+        transpose_solve=lambda _, b: jax.scipy.linalg.lu_solve(lu_piv, b, trans=1))
+    return gamma, A
+
+
+def _native_velocity(method: VortexLattice, fr: _Frame, mid, gamma):
+    """(N, 3) induced velocity at the bound midpoints (each skipping its own bound
+    segment), physical components, with the native kernels (`native.lattice_velocity`)."""
+    Xs, d, core = mid * fr.stretch, fr.wake_dir_stretched, method.core_radius
+    lattices = _surface_lattices(fr)
+    v, offset = 0.0, 0
+    for G, (E, idx, (nc, ns), sym) in zip(_split_gamma(gamma, lattices), lattices):
+        _, _, _, s, s_l = _surface_filaments(G)
+        local = np.arange(Xs.shape[0]) - offset  # the bound segments come first, numbered as the panels
+        own = np.where((local >= 0) & (local < nc * ns), local, -1)
+        v = v + native.lattice_velocity(Xs, E, d, s, s_l, idx, own, core, sym)
+        offset += nc * ns
+    return v * fr.stretch  # u' / beta: the compressible velocity
 
 
 def _finish(meshes, fr: _Frame, flight, reference, gamma, v_ind, residual) -> VLMSolution:

@@ -1,0 +1,273 @@
+"""Native (C++) Biot-Savart kernels of the vortex lattice, as XLA FFI custom calls.
+
+Why: on a CPU, XLA fuses the forward kernel over point x filament pairs well, but its
+reverse pass writes and re-reads a dozen pair-sized intermediates; for a 1000-panel
+lattice the gradient of a solve cost 6x the solve. One hand-written pass over the pairs
+evaluates the kernel ~4x faster than XLA's fused loop and, with all derivatives of a
+pair reduced on the spot, the coefficients of the tangent ~17x faster than XLA's
+reverse pass (2000 points x 2255 filaments, two cores: 5.6 vs 25 ms, 22 vs 378 ms).
+
+How it stays differentiable: `lattice_wash` is a `jax.custom_jvp` function whose
+tangent is written in plain JAX as contractions of coefficient arrays (from the native
+"coefficient" kernel, computed from the primal values only) with the input tangents.
+JAX transposes those contractions (reverse mode costs a matrix-vector product per
+coefficient array), batches them (jacfwd over many directions becomes matrix
+products), and never needs to differentiate or transpose the custom call itself.
+Second derivatives through these kernels are not implemented: they raise; use
+`VortexLattice(kernels="jax")` for those.
+
+The library is compiled from `_native/lattice_kernels.cc` on first use with the
+system's C++ compiler (`$CXX`, else `c++`/`g++`) against the XLA FFI headers that ship
+with jaxlib, into `$JAXWING_NATIVE_DIR` (default `~/.cache/jaxwing/native`), keyed by a
+hash of the source, the flags, the jaxlib version and the CPU; a build takes ~6 s once.
+Without a compiler, on another backend than the CPU, or with `JAXWING_NATIVE=0`,
+`available()` is False and the VLM uses its JAX kernels (same values to rounding).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+_SOURCE = Path(__file__).resolve().parent / "_native" / "lattice_kernels.cc"
+_FLAGS = ["-O3", "-std=c++17", "-shared", "-fPIC", "-fopenmp-simd", "-fno-math-errno", "-fno-trapping-math", "-w"]
+#: `VortexLattice(kernels="auto")` uses the native kernels from this many point-filament
+#: pairs (mirror images counted): about a 200-panel half wing. Smaller lattices (the
+#: design meshes) keep the JAX kernels, which are fast enough there and differentiable
+#: to any order.
+AUTO_MIN_PAIRS = 2**17
+
+_TARGETS = {"jaxwing_lattice_wash_value": "JwWashValue", "jaxwing_lattice_wash_coef": "JwWashCoef",
+            "jaxwing_lattice_velocity_value": "JwVelocityValue", "jaxwing_lattice_velocity_coef": "JwVelocityCoef"}
+
+
+def _cpu_flags() -> list[str]:
+    """-mavx2 -mfma where the CPU has them (not -march=native: the key names the flags)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return []
+    flags = next((ln.split(":", 1)[1].split() for ln in text.splitlines() if ln.startswith("flags")), [])
+    return [f"-m{f}" for f in ("avx2", "fma") if f in flags] if platform.machine() in ("x86_64", "AMD64") else []
+
+
+def _compiler() -> str | None:
+    for c in (os.environ.get("CXX"), "c++", "g++", "clang++"):
+        if c and shutil.which(c):
+            return c
+    return None
+
+
+def _build() -> Path:
+    cxx = _compiler()
+    if cxx is None:
+        raise RuntimeError("no C++ compiler found ($CXX, c++, g++, clang++)")
+    flags = _FLAGS + _cpu_flags()
+    include = jax.ffi.include_dir()
+    key = hashlib.sha256(b"\0".join([_SOURCE.read_bytes(), " ".join(flags).encode(), cxx.encode(),
+                                     jax.__version__.encode(), include.encode()])).hexdigest()[:16]
+    root = Path(os.environ.get("JAXWING_NATIVE_DIR") or Path.home() / ".cache" / "jaxwing" / "native")
+    lib = root / f"lattice_kernels-{key}.so"
+    if lib.exists():
+        return lib
+    root.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=root)  # build aside, then an atomic rename
+    os.close(fd)
+    cmd = [cxx, *flags, "-isystem", include, str(_SOURCE), "-o", tmp]
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode != 0:
+        os.unlink(tmp)
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{run.stderr[-2000:]}")
+    os.replace(tmp, lib)
+    return lib
+
+
+@functools.cache
+def _load() -> bool:
+    if os.environ.get("JAXWING_NATIVE", "1") == "0" or jax.default_backend() != "cpu":
+        return False
+    try:
+        lib = ctypes.cdll.LoadLibrary(str(_build()))
+        for name, symbol in _TARGETS.items():
+            jax.ffi.register_ffi_target(name, jax.ffi.pycapsule(getattr(lib, symbol)), platform="cpu")
+    except Exception as e:  # noqa: BLE001  (any failure: the JAX kernels serve)
+        warnings.warn(f"jaxwing: native lattice kernels unavailable, using the JAX kernels ({e})", stacklevel=3)
+        return False
+    return True
+
+
+def available() -> bool:
+    """True where the native kernels are built and registered (CPU backend only)."""
+    return _load()
+
+
+# ------------------------------------------------------------------------------ wash
+
+
+def _ffi(name, shapes, *args, sym):
+    if not _load():
+        raise RuntimeError("jaxwing: the native lattice kernels are not available (see jaxwing.aerodynamics.native)")
+    return jax.ffi.ffi_call(name, tuple(shapes), vmap_method="sequential")(*args, sym=np.int64(sym))
+
+
+def _wash_call(coef: bool, X, W, E, d, s, sl, idx, rc2, sym):
+    ia, ib, il = idx
+    C, Fs, Fl, K, f64 = X.shape[0], ia.shape[0], il.shape[0], E.shape[0], X.dtype
+    shapes = [jax.ShapeDtypeStruct((C, Fs), f64), jax.ShapeDtypeStruct((C, Fl), f64)]
+    if coef:
+        shapes += [jax.ShapeDtypeStruct((C, 3), f64)] * 3 + [jax.ShapeDtypeStruct((C, K, 3), f64)]
+    name = "jaxwing_lattice_wash_coef" if coef else "jaxwing_lattice_wash_value"
+    return _ffi(name, shapes, X, W, E, d, s, sl, ia, ib, il, rc2, sym=sym)
+
+
+def _velocity_call(coef: bool, X, E, d, s, sl, idx, own, rc2, sym):
+    ia, ib, il = idx
+    C, Fs, Fl, K, f64 = X.shape[0], ia.shape[0], il.shape[0], E.shape[0], X.dtype
+    shapes = [jax.ShapeDtypeStruct((C, 3), f64)]
+    if coef:
+        shapes += [jax.ShapeDtypeStruct((3, C, Fs), f64), jax.ShapeDtypeStruct((3, C, Fl), f64),
+                   jax.ShapeDtypeStruct((C, 3, 3), f64), jax.ShapeDtypeStruct((C, 3, 3), f64),
+                   jax.ShapeDtypeStruct((C, 3, K, 3), f64)]
+    name = "jaxwing_lattice_velocity_coef" if coef else "jaxwing_lattice_velocity_value"
+    out = _ffi(name, shapes, X, E, d, s, sl, ia, ib, il, own, rc2, sym=sym)
+    return out if coef else out[0]
+
+
+@jax.custom_jvp
+def _no_second_order(x):
+    return x
+
+
+@_no_second_order.defjvp
+def _no_second_order_jvp(primals, tangents):
+    raise NotImplementedError("jaxwing: second derivatives through the native lattice kernels are not "
+                              "implemented; use VortexLattice(kernels='jax') for them")
+
+
+def _zero(t) -> bool:
+    return isinstance(t, jax.custom_derivatives.SymbolicZero)
+
+
+def _no_core_tangent(t):
+    if not _zero(t):
+        raise NotImplementedError("jaxwing: the native lattice kernels have no derivative w.r.t. the core "
+                                  "radius; use VortexLattice(kernels='jax') to differentiate it")
+
+
+def _sum(terms, like):
+    terms = [t for t in terms if t is not None]
+    return sum(terms[1:], terms[0]) if terms else jnp.zeros_like(like)
+
+
+def wash_fields(X, W, E, d, idx, core_radius, sym: bool):
+    """Per-filament wash fields (Phi (C, Fs), Psi (C, Fl)): w_i . v at point X_i (and
+    its mirror image with `sym`) of the unit segment E[ia[f]] -> E[ib[f]] and of the
+    unit semi-infinite leg from E[il[l]] along d, idx = (ia, ib, il). Values only, no
+    derivative: the inputs are taken as constants."""
+    sg = jax.lax.stop_gradient
+    ia, ib, il = idx = _indices(idx)
+    z = jnp.zeros(ia.shape[0], X.dtype), jnp.zeros(il.shape[0], X.dtype)
+    return _wash_call(False, sg(X), sg(W), sg(E), sg(d), *z, idx, sg(core_radius) ** 2, sym)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(7, 8))
+def _wash(X, W, E, d, s, sl, rc2, idx, sym):
+    # The value as a product with the fields, so that it is linear (and transposable)
+    # in the strengths: `lax.custom_linear_solve` transposes its matvec.
+    phi, psi = _wash_call(False, *(jax.lax.stop_gradient(a) for a in (X, W, E, d)), jnp.zeros_like(s),
+                          jnp.zeros_like(sl), idx.a, jax.lax.stop_gradient(rc2), sym)
+    return phi @ s + psi @ sl
+
+
+def _wash_jvp(idx, sym, primals, tangents):
+    X, W, E, d, s, sl, rc2 = (_no_second_order(p) for p in primals)
+    dX, dW, dE, dd, ds, dsl, drc2 = tangents
+    _no_core_tangent(drc2)
+    phi, psi, rx, rw, gd, me = _wash_call(True, X, W, E, d, s, sl, idx.a, rc2, sym)
+    val = phi @ s + psi @ sl
+    t = _sum([None if _zero(dX) else jnp.sum(rx * dX, -1), None if _zero(dW) else jnp.sum(rw * dW, -1),
+              None if _zero(dE) else me.reshape(X.shape[0], -1) @ dE.reshape(-1), None if _zero(dd) else gd @ dd,
+              None if _zero(ds) else phi @ ds, None if _zero(dsl) else psi @ dsl], val)
+    return val, t
+
+
+_wash.defjvp(_wash_jvp, symbolic_zeros=True)
+
+
+def lattice_wash(X, W, E, d, s, sl, idx, core_radius, sym: bool):
+    """(C,): sum_f s_f w_i . v_f(X_i) + sum_l sl_l w_i . v_l(X_i), the wash at points X
+    (C, 3) along W (C, 3) of the filaments of one lattice with strengths s (Fs,) and sl
+    (Fl,) (see `wash_fields`); with `sym` the point's mirror image (y -> -y) adds its
+    part (R w) . v(R X). Differentiable (first order) w.r.t. X, W, E, d, s and sl.
+
+    E (K, 3): lattice nodes; idx = (ia, ib, il): static node indices (numpy) of the
+    segments ia -> ib and of the wake legs' origins; d (3,): unit wake direction;
+    core_radius: scalar (not differentiable here)."""
+    return _wash(X, W, E, d, s, sl, jnp.asarray(core_radius, X.dtype) ** 2, _Static(idx), int(sym))
+
+
+# -------------------------------------------------------------------------- velocity
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(6, 7, 8))
+def _velocity(X, E, d, s, sl, rc2, idx, own, sym):
+    return _velocity_call(False, X, E, d, s, sl, idx.a, own.a[0], rc2, sym)
+
+
+def _velocity_jvp(idx, own, sym, primals, tangents):
+    X, E, d, s, sl, rc2 = (_no_second_order(p) for p in primals)
+    dX, dE, dd, ds, dsl, drc2 = tangents
+    _no_core_tangent(drc2)
+    val, V, Vl, jx, jd, me = _velocity_call(True, X, E, d, s, sl, idx.a, own.a[0], rc2, sym)
+    C = X.shape[0]
+    # 2-D matrix products (a transposed one in reverse mode): XLA's dots on the 4-D
+    # layouts copied the arrays first (72 against 5 ms for the 3000 x 3765 one)
+    t = _sum([None if _zero(dX) else jnp.einsum("ckj,cj->ck", jx, dX),
+              None if _zero(dE) else (me.reshape(3 * C, -1) @ dE.reshape(-1)).reshape(C, 3),
+              None if _zero(dd) else jd @ dd,
+              None if _zero(ds) else (V.reshape(3 * C, -1) @ ds).reshape(3, C).T,
+              None if _zero(dsl) else (Vl.reshape(3 * C, -1) @ dsl).reshape(3, C).T], val)
+    return val, t
+
+
+_velocity.defjvp(_velocity_jvp, symbolic_zeros=True)
+
+
+def lattice_velocity(X, E, d, s, sl, idx, own, core_radius, sym: bool):
+    """(C, 3): the velocity at points X (C, 3) of the filaments of one lattice with
+    strengths s (Fs,) and sl (Fl,) (arguments as in `lattice_wash`), with `sym` plus
+    the mirror image's R v(R X); point i skips segment own[i] (its own bound vortex;
+    -1: none; static numpy (C,)). Differentiable (first order) w.r.t. X, E, d, s, sl."""
+    return _velocity(X, E, d, s, sl, jnp.asarray(core_radius, X.dtype) ** 2, _Static(idx), _Static((own,)),
+                     int(sym))
+
+
+def _indices(idx):
+    return tuple(np.ascontiguousarray(i, np.int32) for i in idx)
+
+
+class _Static:
+    """Static numpy index arrays as a hashable argument (compared by value)."""
+
+    def __init__(self, arrays):
+        self.a = _indices(arrays)
+        self._h = hash(tuple((x.shape, x.tobytes()) for x in self.a))
+
+    def __hash__(self):
+        return self._h
+
+    def __eq__(self, other):
+        return isinstance(other, _Static) and len(self.a) == len(other.a) and all(
+            x.shape == y.shape and np.array_equal(x, y) for x, y in zip(self.a, other.a))

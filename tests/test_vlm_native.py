@@ -1,0 +1,159 @@
+"""The native (C++) lattice kernels give the JAX kernels' VLM: values, forward- and
+reverse-mode derivatives, batching; and they refuse what they do not implement.
+
+Reference: `VortexLattice(kernels="jax")`, itself checked against published results
+and finite differences in the other VLM tests. Meshes are perturbed randomly (1 cm on
+a 4 m chord) so that no bound midpoint lies on the line of a neighbouring bound segment:
+there the regularised kernel's derivative is rounding noise in both implementations
+(its exact value is 0 inside the vortex core), and they would differ by ~1e-5.
+Tolerances: values 1e-12 relative (the same formulas, other summation order);
+derivatives 1e-10 (tangent coefficients summed in another order)."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxwing.aerodynamics import native, vlm
+from jaxwing.aerodynamics.interface import Reference, SurfaceMesh, flight_state
+from jaxwing.aerodynamics.vlm import VortexLattice
+
+from vlm_meshes import wing
+
+pytestmark = pytest.mark.skipif(not native.available(), reason="native lattice kernels not available here")
+
+
+def _perturbed(mesh: SurfaceMesh, seed: int, scale=0.01) -> SurfaceMesh:
+    noise = np.random.default_rng(seed).standard_normal(mesh.vertices.shape) * scale
+    return eqx.tree_at(lambda m: m.vertices, mesh, mesh.vertices + jnp.asarray(noise))
+
+
+def _swept(nc, ns, half=True, span=20.0, z=0.0, x0=0.0):
+    m = wing(span, lambda e: 3.0 - 1.5 * e, lambda e: x0 + 2.0 * e, nc, ns, half=half)
+    return eqx.tree_at(lambda m: m.vertices, m, m.vertices.at[..., 2].add(z))
+
+
+REF = Reference(jnp.asarray(45.0), jnp.asarray(2.3), jnp.asarray(20.0), jnp.zeros(3))
+FLIGHT = flight_state(150.0, 0.5, alpha=np.deg2rad(4.0), mach=0.6)
+
+
+def _rel(a, b):
+    return float(jnp.max(jnp.abs(a - b)) / jnp.max(jnp.abs(b)))
+
+
+@pytest.mark.parametrize("half", [True, False])
+def test_native_solve_equals_jax_solve(half):
+    """One surface (a half wing with its mirror image, or a full span): CL, strip
+    forces and moments, induced drag and the induced velocity at the bound midpoints."""
+    meshes = (_perturbed(_swept(3, 12, half=half), 1),)
+    ref = VortexLattice(kernels="jax").solve(meshes, FLIGHT, REF)
+    nat = VortexLattice(kernels="native").solve(meshes, FLIGHT, REF)
+    for a, b in [(nat.loads.CL, ref.loads.CL), (nat.loads.CD_induced, ref.loads.CD_induced),
+                 (nat.loads.strip_forces[0], ref.loads.strip_forces[0]),
+                 (nat.loads.strip_moments[0], ref.loads.strip_moments[0]),
+                 (nat.induced_velocity[0], ref.induced_velocity[0]), (nat.gamma[0], ref.gamma[0])]:
+        assert _rel(a, b) < 1e-12
+
+
+def _two_surfaces():
+    """A wing and a tail plane above and behind it: each surface's midpoints see the
+    other's lattice (no own segment there) and their own (own bound segment skipped)."""
+    return (_perturbed(_swept(3, 10), 2), _perturbed(_swept(2, 6, span=8.0, z=1.0, x0=12.0), 3))
+
+
+def _functional(method, meshes_fn):
+    def f(vertices, alpha):
+        meshes = meshes_fn(vertices)
+        loads = method(meshes, eqx.tree_at(lambda fl: fl.alpha, FLIGHT, alpha), REF)
+        return sum(jnp.sum(sf[:, 2] ** 2) for sf in loads.strip_forces) + 1e6 * loads.CD_induced
+    return f
+
+
+def test_native_gradient_and_jvp_equal_jax_two_surfaces():
+    """Reverse mode (grad w.r.t. every vertex of both surfaces and alpha) and forward
+    mode (a random direction) of a functional of the strip lifts and induced drag."""
+    base = _two_surfaces()
+    V0 = tuple(m.vertices for m in base)
+
+    def meshes_fn(V):
+        return tuple(eqx.tree_at(lambda m: m.vertices, m, v) for m, v in zip(base, V))
+
+    alpha = jnp.asarray(FLIGHT.alpha)
+    f_jax = _functional(VortexLattice(kernels="jax"), meshes_fn)
+    f_nat = _functional(VortexLattice(kernels="native"), meshes_fn)
+    g_jax = jax.jit(jax.grad(f_jax, argnums=(0, 1)))(V0, alpha)
+    g_nat = jax.jit(jax.grad(f_nat, argnums=(0, 1)))(V0, alpha)
+    for a, b in zip(jax.tree.leaves(g_nat), jax.tree.leaves(g_jax)):
+        assert _rel(a, b) < 1e-10
+    rng = np.random.default_rng(4)
+    D = tuple(jnp.asarray(rng.standard_normal(v.shape)) for v in V0)
+    t_jax = jax.jvp(f_jax, (V0, alpha), (D, jnp.asarray(0.01)))[1]
+    t_nat = jax.jit(lambda V, a, D: jax.jvp(f_nat, (V, a), (D, jnp.asarray(0.01))))(V0, alpha, D)[1]
+    assert abs(float(t_nat - t_jax)) < 1e-10 * abs(float(t_jax))
+    # and the native reverse and forward modes agree with each other
+    g_dot = sum(jnp.sum(g * d) for g, d in zip(g_nat[0], D)) + 0.01 * g_nat[1]
+    assert abs(float(g_dot - t_nat)) < 1e-10 * abs(float(t_nat))
+
+
+def test_native_gradient_matches_finite_differences():
+    """d CL / d alpha and the derivative of the functional along a smooth twist-like
+    mode (z displacement growing with x and span), against central differences
+    (h = 1e-6 rad and 1e-5 m: truncation ~1e-9 relative)."""
+    mesh = _perturbed(_swept(3, 12), 5)
+    method = VortexLattice(kernels="native")
+    V = mesh.vertices
+    mode = jnp.stack([0 * V[..., 0], 0 * V[..., 0], 0.01 * V[..., 0] * V[..., 1]], -1)
+
+    def f(s, alpha):
+        m = eqx.tree_at(lambda m: m.vertices, mesh, V + s * mode)
+        return method((m,), eqx.tree_at(lambda fl: fl.alpha, FLIGHT, alpha), REF).CL
+
+    f = jax.jit(f)
+    a0 = jnp.asarray(FLIGHT.alpha)
+    ds, da = jax.jit(jax.grad(f, argnums=(0, 1)))(jnp.asarray(0.0), a0)
+    fd_a = (f(0.0, a0 + 1e-6) - f(0.0, a0 - 1e-6)) / 2e-6
+    fd_s = (f(1e-5, a0) - f(-1e-5, a0)) / 2e-5
+    assert abs(float(da - fd_a)) < 1e-7 * abs(float(fd_a))
+    assert abs(float(ds - fd_s)) < 1e-6 * abs(float(fd_s))
+
+
+def test_native_solve_batches_over_flight_states():
+    """vmap over angles of attack (the custom calls run case by case) equals the loop."""
+    meshes = (_perturbed(_swept(3, 10), 6),)
+    method = VortexLattice(kernels="native")
+    alphas = jnp.deg2rad(jnp.array([1.0, 3.0, 6.0]))
+    cl = lambda a: method(meshes, eqx.tree_at(lambda fl: fl.alpha, FLIGHT, a), REF).CL  # noqa: E731
+    batched = jax.jit(jax.vmap(cl))(alphas)
+    looped = jnp.stack([cl(a) for a in alphas])
+    assert _rel(batched, looped) < 1e-13
+    # and the gradient of the batch
+    g = jax.jit(jax.vmap(jax.grad(cl)))(alphas)
+    g_ref = jax.vmap(jax.grad(lambda a: VortexLattice(kernels="jax")(
+        meshes, eqx.tree_at(lambda fl: fl.alpha, FLIGHT, a), REF).CL))(alphas)
+    assert _rel(g, g_ref) < 1e-10
+
+
+def test_auto_uses_native_kernels_only_for_large_lattices():
+    small, large = _swept(4, 16), _swept(4, 250)
+    fr = lambda m: vlm._frame(VortexLattice(), (m,), FLIGHT)  # noqa: E731
+    assert not vlm._native_kernels(VortexLattice(), fr(small), 64)
+    assert vlm._native_kernels(VortexLattice(), fr(large), 1000)
+    assert not vlm._native_kernels(VortexLattice(kernels="jax"), fr(large), 1000)
+    assert vlm._native_kernels(VortexLattice(kernels="native"), fr(small), 64)
+
+
+def test_native_kernels_refuse_second_derivatives_and_core_radius_tangents():
+    meshes = (_swept(2, 6),)
+
+    def cl(alpha, core=1e-6):
+        return VortexLattice(kernels="native", core_radius=core)(
+            meshes, eqx.tree_at(lambda fl: fl.alpha, FLIGHT, alpha), REF).CL
+
+    a = jnp.asarray(0.05)
+    with pytest.raises(NotImplementedError, match="second derivatives"):
+        jax.hessian(cl)(a)
+    with pytest.raises(NotImplementedError, match="core radius"):
+        jax.grad(lambda c: cl(a, c))(jnp.asarray(1e-6))
+    with pytest.raises(Exception, match="kernels"):
+        VortexLattice(kernels="fortran")
