@@ -135,10 +135,13 @@ def test_native_solve_batches_over_flight_states():
 
 
 def test_auto_uses_native_kernels_only_for_large_lattices():
-    small, large = _swept(4, 16), _swept(4, 250)
+    """Design meshes (64 panels) keep the JAX kernels, 1000 panels use the native ones,
+    8 x 700 panels again the JAX ones (their coefficients would need 4.9 GB)."""
+    small, large, huge = _swept(4, 16), _swept(4, 250), _swept(8, 700)
     fr = lambda m: vlm._frame(VortexLattice(), (m,), FLIGHT)  # noqa: E731
     assert not vlm._native_kernels(VortexLattice(), fr(small), 64)
     assert vlm._native_kernels(VortexLattice(), fr(large), 1000)
+    assert not vlm._native_kernels(VortexLattice(), fr(huge), 5600)
     assert not vlm._native_kernels(VortexLattice(kernels="jax"), fr(large), 1000)
     assert vlm._native_kernels(VortexLattice(kernels="native"), fr(small), 64)
 

@@ -48,6 +48,10 @@ _FLAGS = ["-O3", "-std=c++17", "-shared", "-fPIC", "-fopenmp-simd", "-fno-math-e
 #: design meshes) keep the JAX kernels, which are fast enough there and differentiable
 #: to any order.
 AUTO_MIN_PAIRS = 2**17
+#: ... and up to this many bytes of derivative coefficients (not chunked: they grow as
+#: N^2, ~2.9 GB at 4000 panels); larger lattices keep the JAX kernels, which work in
+#: chunks of points.
+AUTO_MAX_BYTES = 4 * 2**30
 
 _TARGETS = {"jaxwing_lattice_wash_value": "JwWashValue", "jaxwing_lattice_wash_coef": "JwWashCoef",
             "jaxwing_lattice_velocity_value": "JwVelocityValue", "jaxwing_lattice_velocity_coef": "JwVelocityCoef"}

@@ -437,7 +437,8 @@ class VortexLattice(eqx.Module):
             derivatives only, none w.r.t. `core_radius`); "jax": the JAX kernels (any
             backend, any order); "auto" (default): native on a CPU where they are
             available and the lattice has at least `native.AUTO_MIN_PAIRS`
-            point-filament pairs, else jax. Static.
+            point-filament pairs and its derivative coefficients fit in
+            `native.AUTO_MAX_BYTES` (about 5000 panels), else jax. Static.
     """
 
     core_radius: Float[Array, ""] = eqx.field(default=1e-6, converter=lambda x: jnp.asarray(x, float))
@@ -712,9 +713,14 @@ def _native_kernels(method: VortexLattice, fr: _Frame, n_points: int) -> bool:
         return False
     if method.kernels == "native":
         return True
-    n_filaments = sum(nc * ns + nc * (ns + 1) + ns + 1 for nc, ns in (g.areas.shape for g in fr.geoms))
+    shapes = [g.areas.shape for g in fr.geoms]
+    n_filaments = sum(nc * ns + nc * (ns + 1) + ns + 1 for nc, ns in shapes)
     pairs = n_points * n_filaments * (2 if any(fr.symmetric) else 1)
-    return pairs >= native.AUTO_MIN_PAIRS
+    # the derivative coefficients of the wash and the velocity, float64: per point and
+    # filament 4 numbers, per point and lattice node 12 (the JAX kernels work in chunks)
+    nodes = sum((nc + 1) * (ns + 1) for nc, ns in shapes)
+    coefficient_bytes = 8 * n_points * (4 * n_filaments + 12 * nodes)
+    return pairs >= native.AUTO_MIN_PAIRS and coefficient_bytes <= native.AUTO_MAX_BYTES
 
 
 def _surface_lattices(fr: _Frame):
