@@ -160,3 +160,46 @@ def test_native_kernels_refuse_second_derivatives_and_core_radius_tangents():
         jax.grad(lambda c: cl(a, c))(jnp.asarray(1e-6))
     with pytest.raises(Exception, match="kernels"):
         VortexLattice(kernels="fortran")
+
+
+def test_aeroelastic_gradient_with_native_kernels_equals_jax_and_finite_differences():
+    """The coupled solve's implicit derivatives run through the full VLM residual when
+    the lattice uses the native kernels (`equilibrium._native_vlm`): the trimmed tip
+    deflection + 10 alpha of a small flexible wing (8 beam elements, 2 x 8 panels) and
+    its gradient w.r.t. EI, GJ and the lift target equal those with the JAX kernels
+    (1e-10) and central differences (1e-6; h = 1e-4 of each value)."""
+    from jaxwing.coupling.equilibrium import AeroelasticModel, solve_aeroelastic
+    from jaxwing.geometry.elastic_axis import elastic_axis, mesh_beam_map
+    from jaxwing.geometry.mesh import surface_mesh
+    from jaxwing.geometry.planform import LiftingSurface, Partition
+    from jaxwing.structures.loads import Loads
+    from jaxwing.structures.model import beam_model
+    from jaxwing.structures.stiffness import SectionStiffness
+
+    surf = LiftingSurface("wing", [0, 0, 0], [Partition(10.0, 1.0, n_span=8, front_spar=0.3, rear_spar=0.5)],
+                          n_chord=2)
+    mesh, ax = surface_mesh(surf), elastic_axis(surf)
+    flight = flight_state(50.0, 1.225, alpha=0.05, control_deflections=[0.0])
+    reference = Reference(jnp.asarray(20.0), jnp.asarray(1.0), jnp.asarray(20.0), jnp.zeros(3))
+
+    def tip(params, aero):
+        EI, GJ, target = params
+        n = ax.n_elements
+        sec = SectionStiffness.euler_bernoulli(jnp.full(n, 1e9), jnp.full(n, GJ), jnp.full(n, EI),
+                                               jnp.full(n, 50 * EI))
+        model = AeroelasticModel(beam_model(ax.nodes, sec, ax.up, clamped=(0,)), (mesh,), (mesh_beam_map(ax),),
+                                 reference)
+        sol = solve_aeroelastic(model, aero, flight, Loads.zeros(model.structure), lift_target=target)
+        return sol.q[-1, 2] + 10.0 * sol.alpha
+
+    p0 = jnp.array([1e6, 2e5, 0.5 * 1.225 * 50.0**2 * 20.0 * 0.3])
+    nat, ref = VortexLattice(kernels="native"), VortexLattice(kernels="jax")
+    v_nat, g_nat = jax.jit(jax.value_and_grad(lambda p: tip(p, nat)))(p0)
+    v_ref, g_ref = jax.jit(jax.value_and_grad(lambda p: tip(p, ref)))(p0)
+    assert abs(float(v_nat - v_ref)) < 1e-12 * abs(float(v_ref))
+    assert _rel(g_nat, g_ref) < 1e-10
+    f = jax.jit(lambda p: tip(p, nat))
+    for i in range(3):
+        h = 1e-4 * float(p0[i])
+        fd = (f(p0.at[i].add(h)) - f(p0.at[i].add(-h))) / (2 * h)
+        assert abs(float(g_nat[i] - fd)) <= 1e-6 * abs(float(fd))

@@ -709,13 +709,20 @@ def _solve(method: VortexLattice, meshes, flight: FlightState, reference: Refere
 
 def _native_kernels(method: VortexLattice, fr: _Frame, n_points: int) -> bool:
     """Whether the assembled solve uses the native kernels (static: from shapes)."""
+    return uses_native_kernels(method, [g.areas.shape for g in fr.geoms], fr.symmetric, n_points)
+
+
+def uses_native_kernels(method: VortexLattice, shapes, symmetric, n_points: int | None = None) -> bool:
+    """Whether `method`'s assembled solve of surfaces with (nc, ns) panels `shapes` and
+    mirror flags `symmetric` runs on the native kernels, its n_points (default: the
+    panels) evaluation points against every filament (see `VortexLattice.kernels`)."""
     if method.kernels == "jax" or (method.kernels == "auto" and not native.available()):
         return False
     if method.kernels == "native":
         return True
-    shapes = [g.areas.shape for g in fr.geoms]
+    n_points = sum(nc * ns for nc, ns in shapes) if n_points is None else n_points
     n_filaments = sum(nc * ns + nc * (ns + 1) + ns + 1 for nc, ns in shapes)
-    pairs = n_points * n_filaments * (2 if any(fr.symmetric) else 1)
+    pairs = n_points * n_filaments * (2 if any(symmetric) else 1)
     # the derivative coefficients of the wash and the velocity, float64: per point and
     # filament 4 numbers, per point and lattice node 12 (the JAX kernels work in chunks)
     nodes = sum((nc + 1) * (ns + 1) for nc, ns in shapes)

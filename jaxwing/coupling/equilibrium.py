@@ -85,6 +85,7 @@ from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive
 from jaxwing.aerodynamics.interface import AeroLoads, FlightState, Reference, SurfaceMesh
+from jaxwing.aerodynamics.vlm import VortexLattice, uses_native_kernels
 from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, nodal_loads
 from jaxwing.structures.loads import Loads, dead_loads, follower_loads
 from jaxwing.structures.model import BeamModel
@@ -572,14 +573,22 @@ def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
     else:
         J = Js[0][0]
     refine = refrozen and not staggered
-    res = _reassembled_residual if refine else _residual
+    # The re-assembled residual is the full VLM's (params carry no influence) to
+    # rounding; where the lattice runs on the native kernels the full VLM's tangents and
+    # adjoints are the cheaper ones (1000 panels), elsewhere those through the frozen
+    # assembly (the design meshes, where the JAX kernels serve).
+    res = _residual if not refine or _native_vlm(params) else _reassembled_residual
     diff, nondiff = eqx.partition(params, eqx.is_inexact_array)
+    # Differentiate w.r.t. the leaves that carry a tangent only: the others are
+    # constants here (no work for them, and no tangent reaches a parameter whose
+    # derivative a kernel does not implement, e.g. the native VLM's core radius).
     if t_params is None:
-        t_diff = jax.tree.map(jnp.zeros_like, diff)
-    else:
-        t_diff = jax.tree.map(lambda p, t: None if p is None else (jnp.zeros_like(p) if t is None else t),
-                              diff, t_params, is_leaf=lambda v: v is None)
-    _, b = jax.jvp(lambda d: res(x, eqx.combine(d, nondiff), static), (diff,), (t_diff,))
+        t_params = jax.tree.map(lambda _: None, diff)
+    moving = jax.tree.map(lambda p, t: p is not None and t is not None, diff, t_params,
+                          is_leaf=lambda v: v is None)
+    dyn, const = eqx.partition(diff, moving)
+    t_dyn = eqx.filter(t_params, moving, is_leaf=lambda v: v is None)
+    _, b = jax.jvp(lambda d: res(x, eqx.combine(d, const, nondiff), static), (dyn,), (t_dyn,))
     # J(x*) comes from the Newton's last evaluation (the staggered loop's is formed
     # above): one LU of the small
     # (structural DOFs + trim) system serves the tangent and, transposed, the adjoint.
@@ -615,6 +624,14 @@ def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
 
 # ----------------------------------------------------------------------------------
 # Entry point
+
+
+def _native_vlm(params) -> bool:
+    """Whether the VLM of params solves the model's meshes with the native kernels."""
+    model, aero = params[:2]
+    if not isinstance(aero, VortexLattice):
+        return False
+    return uses_native_kernels(aero, [m.shape for m in model.meshes], [m.symmetric for m in model.meshes])
 
 
 def _is_vlm(aero) -> bool:
