@@ -182,14 +182,17 @@ def test_aeroelastic_gradient_with_native_kernels_equals_jax_and_finite_differen
     flight = flight_state(50.0, 1.225, alpha=0.05, control_deflections=[0.0])
     reference = Reference(jnp.asarray(20.0), jnp.asarray(1.0), jnp.asarray(20.0), jnp.zeros(3))
 
-    def tip(params, aero):
+    def solve(params, aero):
         EI, GJ, target = params
         n = ax.n_elements
         sec = SectionStiffness.euler_bernoulli(jnp.full(n, 1e9), jnp.full(n, GJ), jnp.full(n, EI),
                                                jnp.full(n, 50 * EI))
         model = AeroelasticModel(beam_model(ax.nodes, sec, ax.up, clamped=(0,)), (mesh,), (mesh_beam_map(ax),),
                                  reference)
-        sol = solve_aeroelastic(model, aero, flight, Loads.zeros(model.structure), lift_target=target)
+        return solve_aeroelastic(model, aero, flight, Loads.zeros(model.structure), lift_target=target)
+
+    def tip(params, aero):
+        sol = solve(params, aero)
         return sol.q[-1, 2] + 10.0 * sol.alpha
 
     p0 = jnp.array([1e6, 2e5, 0.5 * 1.225 * 50.0**2 * 20.0 * 0.3])
@@ -198,6 +201,11 @@ def test_aeroelastic_gradient_with_native_kernels_equals_jax_and_finite_differen
     v_ref, g_ref = jax.jit(jax.value_and_grad(lambda p: tip(p, ref)))(p0)
     assert abs(float(v_nat - v_ref)) < 1e-12 * abs(float(v_ref))
     assert _rel(g_nat, g_ref) < 1e-10
+    # the loads at the solution (the full VLM with the native kernels, the influence
+    # re-assembled on the deformed mesh with the JAX ones)
+    l_nat, l_ref = solve(p0, nat).loads, solve(p0, ref).loads
+    assert _rel(l_nat.strip_forces[0], l_ref.strip_forces[0]) < 1e-10
+    assert _rel(l_nat.CD_induced, l_ref.CD_induced) < 1e-10
     f = jax.jit(lambda p: tip(p, nat))
     for i in range(3):
         h = 1e-4 * float(p0[i])

@@ -722,8 +722,9 @@ def _solve_jit(model, aero, flight, dead, lift_target, alpha0, q0, solver, throw
     qn = S.to_full(q)
     fl = _flight_at(flight, alpha)
     # loads at the solution; re-frozen: the influence assembled on the deformed meshes
-    # themselves (the full VLM to rounding, with the frozen solve's cheap tangents)
-    infl = _influence_at(x, params, static) if refrozen else influence
+    # themselves (the full VLM to rounding, with the frozen solve's cheap tangents), or
+    # the full VLM itself where it runs on the native kernels (cheap tangents there too)
+    infl = _influence_at(x, params, static) if refrozen and not _native_vlm(params) else influence
     _, loads = aero_nodal_loads(model, aero, fl, qn, infl)
     return AeroelasticSolution(qn, alpha, loads, deformed_meshes(model, qn), status, it, rn, q_div, q_inf)
 
