@@ -193,21 +193,21 @@ def test_aeroelastic_gradient_with_native_kernels_equals_jax_and_finite_differen
 
     def tip(params, aero):
         sol = solve(params, aero)
-        return sol.q[-1, 2] + 10.0 * sol.alpha
+        return sol.q[-1, 2] + 10.0 * sol.alpha, sol.loads
 
     p0 = jnp.array([1e6, 2e5, 0.5 * 1.225 * 50.0**2 * 20.0 * 0.3])
     nat, ref = VortexLattice(kernels="native"), VortexLattice(kernels="jax")
-    v_nat, g_nat = jax.jit(jax.value_and_grad(lambda p: tip(p, nat)))(p0)
-    v_ref, g_ref = jax.jit(jax.value_and_grad(lambda p: tip(p, ref)))(p0)
+    # one compiled program per kernel choice (test time): value, loads and gradient
+    f_nat = jax.jit(jax.value_and_grad(lambda p: tip(p, nat), has_aux=True))
+    (v_nat, l_nat), g_nat = f_nat(p0)
+    (v_ref, l_ref), g_ref = jax.jit(jax.value_and_grad(lambda p: tip(p, ref), has_aux=True))(p0)
     assert abs(float(v_nat - v_ref)) < 1e-12 * abs(float(v_ref))
     assert _rel(g_nat, g_ref) < 1e-10
     # the loads at the solution (the full VLM with the native kernels, the influence
     # re-assembled on the deformed mesh with the JAX ones)
-    l_nat, l_ref = solve(p0, nat).loads, solve(p0, ref).loads
     assert _rel(l_nat.strip_forces[0], l_ref.strip_forces[0]) < 1e-10
     assert _rel(l_nat.CD_induced, l_ref.CD_induced) < 1e-10
-    f = jax.jit(lambda p: tip(p, nat))
     for i in range(3):
         h = 1e-4 * float(p0[i])
-        fd = (f(p0.at[i].add(h)) - f(p0.at[i].add(-h))) / (2 * h)
+        fd = (f_nat(p0.at[i].add(h))[0][0] - f_nat(p0.at[i].add(-h))[0][0]) / (2 * h)
         assert abs(float(g_nat[i] - fd)) <= 1e-6 * abs(float(fd))

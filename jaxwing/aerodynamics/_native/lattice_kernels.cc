@@ -192,10 +192,8 @@ void wash_point(const Lattice &L, const double *p, const double *w, double rc2, 
 }
 
 // me (K,3) -= per-filament end derivatives: the ends move with their nodes (r1 = X - a).
-void scatter_nodes(const Lattice &L, const double *g1, const double *g2, const double *gl, double sign_y,
-                   double *me) {
+void scatter_nodes(const Lattice &L, const double *g1, const double *g2, const double *gl, double *me) {
   const int64_t Fs = L.Fs, Fl = L.Fl;
-  (void)sign_y;
   for (int64_t f = 0; f < Fs; f++) {
     double *a = me + 3 * L.ia[f], *b = me + 3 * L.ib[f];
     a[0] -= g1[f]; a[1] -= g1[Fs + f]; a[2] -= g1[2 * Fs + f];
@@ -244,7 +242,7 @@ ffi::Error WashImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W,
             acc[3 + k] += r * sums[3 + k];
             acc[6 + k] += sums[6 + k];
           }
-          scatter_nodes(L, g1.data(), g2.data(), gl.data(), 1.0, me_i);
+          scatter_nodes(L, g1.data(), g2.data(), gl.data(), me_i);
         }
       }
       if (coef)
