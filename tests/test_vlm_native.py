@@ -211,3 +211,17 @@ def test_aeroelastic_gradient_with_native_kernels_equals_jax_and_finite_differen
         h = 1e-4 * float(p0[i])
         fd = (f_nat(p0.at[i].add(h))[0][0] - f_nat(p0.at[i].add(-h))[0][0]) / (2 * h)
         assert abs(float(g_nat[i] - fd)) <= 1e-6 * abs(float(fd))
+
+
+@pytest.mark.parametrize("half", [True, False])
+def test_native_influence_values_equal_the_jax_assembly(half):
+    """`vlm.influence_values` (what the coupled Newton freezes at each iterate) with the
+    native kernels: the collocation and midpoint velocity matrices of a wing and a tail
+    equal `VortexLattice.influence`'s JAX assembly to 1e-13 (the same direct formulas)."""
+    meshes = (_perturbed(_swept(3, 12, half=half), 7), _perturbed(_swept(2, 6, half=half, span=8.0, z=1.0,
+                                                                           x0=12.0), 8))
+    method = VortexLattice(kernels="native")
+    ref = VortexLattice(kernels="jax").influence(meshes, FLIGHT)
+    nat = jax.jit(lambda ms: vlm.influence_values(method, ms, FLIGHT))(meshes)
+    assert _rel(nat.collocation_velocity, ref.collocation_velocity) < 1e-13
+    assert _rel(nat.midpoint_velocity, ref.midpoint_velocity) < 1e-13

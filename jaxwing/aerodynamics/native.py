@@ -54,7 +54,8 @@ AUTO_MIN_PAIRS = 2**17
 AUTO_MAX_BYTES = 4 * 2**30
 
 _TARGETS = {"jaxwing_lattice_wash_value": "JwWashValue", "jaxwing_lattice_wash_coef": "JwWashCoef",
-            "jaxwing_lattice_velocity_value": "JwVelocityValue", "jaxwing_lattice_velocity_coef": "JwVelocityCoef"}
+            "jaxwing_lattice_velocity_value": "JwVelocityValue", "jaxwing_lattice_velocity_coef": "JwVelocityCoef",
+            "jaxwing_lattice_velocity_fields": "JwVelocityFields"}
 
 
 def _cpu_flags() -> list[str]:
@@ -247,6 +248,19 @@ def _velocity_jvp(idx, own, sym, primals, tangents):
 
 
 _velocity.defjvp(_velocity_jvp, symbolic_zeros=True)
+
+
+def velocity_fields(X, E, d, idx, own, core_radius, sym: bool):
+    """Per-filament unit velocities (V (3, C, Fs), Vl (3, C, Fl)) at points X (C, 3) of
+    the segments and wake legs of one lattice (arguments as in `lattice_velocity`), the
+    mirror image's R v(R X) added with `sym`, point i skipping segment own[i]. Values
+    only, no derivative: the inputs are taken as constants."""
+    sg = jax.lax.stop_gradient
+    ia, ib, il = idx = _indices(idx)
+    C, Fs, Fl = X.shape[0], ia.shape[0], il.shape[0]
+    shapes = [jax.ShapeDtypeStruct((3, C, Fs), X.dtype), jax.ShapeDtypeStruct((3, C, Fl), X.dtype)]
+    return _ffi("jaxwing_lattice_velocity_fields", shapes, sg(X), sg(E), sg(d), ia, ib, il,
+                np.ascontiguousarray(own, np.int32), sg(jnp.asarray(core_radius, X.dtype)) ** 2, sym=int(sym))
 
 
 def lattice_velocity(X, E, d, s, sl, idx, own, core_radius, sym: bool):

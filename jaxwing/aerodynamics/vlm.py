@@ -791,6 +791,43 @@ def _native_velocity(method: VortexLattice, fr: _Frame, mid, gamma):
     return v * fr.stretch  # u' / beta: the compressible velocity
 
 
+def _native_velocity_matrix(method: VortexLattice, fr: _Frame, points, own=None):
+    """As `_velocity_matrix` (3, M, N), values only, from the native per-filament
+    velocities; `own` (M,) static numpy global panel indices (each point skips its own
+    bound segment) or None."""
+    Xs, M = points * fr.stretch, points.shape[0]
+    comps, offset = [[], [], []], 0
+    for E, idx, (nc, ns), sym in _surface_lattices(fr):
+        nb = nc * ns
+        local = -np.ones(M, int) if own is None else np.asarray(own) - offset
+        V, Vl = native.velocity_fields(Xs, E, fr.wake_dir_stretched, idx, np.where((local >= 0) & (local < nb),
+                                       local, -1), method.core_radius, sym)
+        for k in range(3):
+            legs = _trailing_legs(V[k, :, nb:].reshape(M, nc, ns + 1), Vl[k])
+            comps[k].append((V[k, :, :nb].reshape(M, nc, ns) + legs[:, :, 1:] - legs[:, :, :-1]).reshape(M, nb))
+        offset += nb
+    return jnp.stack([jnp.concatenate(ck, axis=1) * fr.stretch[k] for k, ck in enumerate(comps)])
+
+
+def influence_values(method: VortexLattice, meshes, flight: FlightState) -> Influence:
+    """`method.influence(meshes, flight, validate=False)` as constants (no derivative
+    flows through it): with the native kernels where the assembled solve would use them
+    (`uses_native_kernels`), else the JAX assembly under `stop_gradient`. For loops that
+    freeze the influence at each iterate (the coupled Newton)."""
+    meshes = tuple(meshes)
+    if not uses_native_kernels(method, [m.shape for m in meshes], [m.symmetric for m in meshes]):
+        return jax.lax.stop_gradient(_influence(method, meshes, flight))
+    fr = jax.lax.stop_gradient(_frame(method, meshes, flight))
+    V_c = _native_velocity_matrix(method, fr, _cat(fr.geoms, "collocation"))
+    if method.near_field_induced:
+        mid = _cat(fr.geoms, "midpoints")
+        V_m = _native_velocity_matrix(method, fr, mid, np.arange(mid.shape[0]))
+    else:
+        V_m = None
+    return Influence(V_c, V_m, jnp.asarray(flight.mach, float), fr.wake_dir, method.core_radius,
+                     tuple(m.shape for m in meshes), fr.symmetric, method.wake)
+
+
 def _finish(meshes, fr: _Frame, flight, reference, gamma, v_ind, residual) -> VLMSolution:
     """Everything after the circulation: Kutta-Joukowski forces on the bound segments of
     `fr.geoms` with the induced velocity `v_ind` (N, 3) at their midpoints, strip loads,

@@ -85,7 +85,7 @@ from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive
 from jaxwing.aerodynamics.interface import AeroLoads, FlightState, Reference, SurfaceMesh
-from jaxwing.aerodynamics.vlm import VortexLattice, uses_native_kernels
+from jaxwing.aerodynamics.vlm import VortexLattice, influence_values, uses_native_kernels
 from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, nodal_loads
 from jaxwing.structures.loads import Loads, dead_loads, follower_loads
 from jaxwing.structures.model import BeamModel
@@ -368,10 +368,12 @@ def _evaluator(static, refrozen, lattice_derivative=False):
     """(x, params) -> (r(x), (J(x), K(x))) (`_residual_and_jacobian`). `refrozen`: the VLM influence is assembled on the
     meshes deformed by x itself (at x's alpha) and frozen for J, so r is the fully
     re-assembled residual and J its Jacobian without the influence derivative (the
-    aerodynamic stiffness of the lattice at that shape, ~1e-3 relative to J)."""
+    aerodynamic stiffness of the lattice at that shape, ~1e-3 relative to J). The Newton
+    is never differentiated (the implicit rule is), so that influence is assembled as
+    constants: with the native kernels where the lattice runs on them."""
     if refrozen:
         return lambda x, p: _residual_and_jacobian(
-            x, _with_influence(p, _influence_at(x, p, static, lattice_derivative)), static)
+            x, _with_influence(p, _influence_at(x, p, static, lattice_derivative, constant=True)), static)
     return lambda x, p: _residual_and_jacobian(x, p, static)
 
 
@@ -473,14 +475,17 @@ def _newton(x0, params, static, solver: CoupledNewton, evaluate=None):
     return x, (status, total, rn, lam, lam0), (J, J0)
 
 
-def _influence_at(x, params, static, lattice_derivative=False):
+def _influence_at(x, params, static, lattice_derivative=False, constant=False):
     """VLM influence assembled on the meshes deformed by x, at x's alpha; with
     `lattice_derivative` also with their circulation, so that derivatives at x include
-    the change of the lattice geometry (`VortexLattice.influence(..., reference=)`)."""
+    the change of the lattice geometry (`VortexLattice.influence(..., reference=)`);
+    `constant` (and no `lattice_derivative`): values only (`vlm.influence_values`)."""
     model, aero, flight = params[:3]
     q, alpha = _split(x, static[0], flight.alpha)
-    return aero.influence(deformed_meshes(model, model.structure.to_full(q)), _flight_at(flight, alpha),
-                          reference=model.reference if lattice_derivative else None, validate=False)
+    meshes, fl = deformed_meshes(model, model.structure.to_full(q)), _flight_at(flight, alpha)
+    if constant and not lattice_derivative:
+        return influence_values(aero, meshes, fl)
+    return aero.influence(meshes, fl, reference=model.reference if lattice_derivative else None, validate=False)
 
 
 def _with_influence(params, influence):

@@ -415,6 +415,69 @@ void velocity_coef_point(const Lattice &L, const double *p, int64_t own, double 
   for (int k = 0; k < 9; k++) { sums[k] = J[k] + P[k]; sums[9 + k] = D[k]; }
 }
 
+// Unit-strength velocities per filament: adds sgn[k] v_f,k(p) to V (3 rows of stride
+// CF) and Vl (stride CFl), skipping segment `own` (values only: the influence matrices).
+void velocity_fields_point(const Lattice &L, const double *p, int64_t own, double rc2, const double *sgn,
+                           double *V, int64_t CF, double *Vl, int64_t CFl) {
+  const double px = p[0], py = p[1], pz = p[2], s0 = sgn[0], s1 = sgn[1], s2 = sgn[2];
+  const int64_t Fs = L.Fs, Fl = L.Fl;
+  const double *ax = L.ax.data(), *ay = L.ay.data(), *az = L.az.data();
+  const double *bx = L.bx.data(), *by = L.by.data(), *bz = L.bz.data();
+#pragma omp simd
+  for (int64_t f = 0; f < Fs; f++) {
+    double r1x = px - ax[f], r1y = py - ay[f], r1z = pz - az[f];
+    double r2x = px - bx[f], r2y = py - by[f], r2z = pz - bz[f];
+    double r0x = r1x - r2x, r0y = r1y - r2y, r0z = r1z - r2z;
+    double cx = r1y * r2z - r1z * r2y, cy = r1z * r2x - r1x * r2z, cz = r1x * r2y - r1y * r2x;
+    double cross2 = cx * cx + cy * cy + cz * cz, r0sq = r0x * r0x + r0y * r0y + r0z * r0z;
+    double i1 = 1.0 / std::sqrt(r1x * r1x + r1y * r1y + r1z * r1z + kTiny2);
+    double i2 = 1.0 / std::sqrt(r2x * r2x + r2y * r2y + r2z * r2z + kTiny2);
+    double proj = r0x * (r1x * i1 - r2x * i2) + r0y * (r1y * i1 - r2y * i2) + r0z * (r1z * i1 - r2z * i2);
+    double co = (f == own ? 0.0 : 1.0) * proj / (kFourPi * (cross2 + rc2 * r0sq + kTiny4));
+    V[f] += s0 * cx * co; V[CF + f] += s1 * cy * co; V[2 * CF + f] += s2 * cz * co;
+  }
+  const double dx = L.dx, dy = L.dy, dz = L.dz;
+  const double *lx = L.lx.data(), *ly = L.ly.data(), *lz = L.lz.data();
+#pragma omp simd
+  for (int64_t f = 0; f < Fl; f++) {
+    double rx = px - lx[f], ry = py - ly[f], rz = pz - lz[f];
+    double cx = dy * rz - dz * ry, cy = dz * rx - dx * rz, cz = dx * ry - dy * rx;
+    double cross2 = cx * cx + cy * cy + cz * cz;
+    double n1 = std::sqrt(rx * rx + ry * ry + rz * rz + kTiny2);
+    double co = (1.0 + (dx * rx + dy * ry + dz * rz) / n1) / (kFourPi * (cross2 + rc2 + kTiny4));
+    Vl[f] += s0 * cx * co; Vl[CFl + f] += s1 * cy * co; Vl[2 * CFl + f] += s2 * cz * co;
+  }
+}
+
+ffi::Error VelocityFields(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
+                          ffi::Buffer<ffi::S32> ia, ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il,
+                          ffi::Buffer<ffi::S32> own, ffi::Buffer<ffi::F64> rc2b, int64_t sym,
+                          ffi::ResultBuffer<ffi::F64> Vb, ffi::ResultBuffer<ffi::F64> Vlb) {
+  Lattice L = gather(E, d, ia, ib, il);
+  const int64_t C = X.dimensions()[0], Fs = L.Fs, Fl = L.Fl;
+  if (own.element_count() != C)
+    return ffi::Error(ffi::ErrorCode::kInvalidArgument, "jaxwing lattice velocity fields: inconsistent shapes");
+  const double *x = X.typed_data(), rc2 = rc2b.typed_data()[0];
+  const int32_t *po = own.typed_data();
+  double *V = Vb->typed_data(), *Vl = Vlb->typed_data();
+  const int64_t CF = C * Fs, CFl = C * Fl;
+  parallel_rows(C, Fs + Fl, [&](int64_t lo, int64_t hi) {
+    for (int64_t i = lo; i < hi; i++) {
+      double *vi = V + i * Fs, *vli = Vl + i * Fl;
+      for (int k = 0; k < 3; k++) {
+        std::fill(vi + k * CF, vi + k * CF + Fs, 0.0);
+        std::fill(vli + k * CFl, vli + k * CFl + Fl, 0.0);
+      }
+      for (int m = 0; m < (sym ? 2 : 1); m++) {
+        double p[3], sgn[3];
+        for (int k = 0; k < 3; k++) { sgn[k] = m ? kMirror[k] : 1.0; p[k] = sgn[k] * x[3 * i + k]; }
+        velocity_fields_point(L, p, m ? -1 : po[i], rc2, sgn, vi, CF, vli, CFl);
+      }
+    }
+  });
+  return ffi::Error::Success();
+}
+
 ffi::Error VelocityImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
                         ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl, ffi::Buffer<ffi::S32> ia,
                         ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il, ffi::Buffer<ffi::S32> own, double rc2,
@@ -548,5 +611,18 @@ XLA_FFI_DEFINE_HANDLER_SYMBOL(JwVelocityCoef, VelocityCoef,
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>());
+XLA_FFI_DEFINE_HANDLER_SYMBOL(JwVelocityFields, VelocityFields,
+                              ffi::Ffi::Bind()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Attr<int64_t>("sym")
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>());
