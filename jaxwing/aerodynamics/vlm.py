@@ -815,17 +815,8 @@ def influence_values(method: VortexLattice, meshes, flight: FlightState) -> Infl
     (`uses_native_kernels`), else the JAX assembly under `stop_gradient`. For loops that
     freeze the influence at each iterate (the coupled Newton)."""
     meshes = tuple(meshes)
-    if not uses_native_kernels(method, [m.shape for m in meshes], [m.symmetric for m in meshes]):
-        return jax.lax.stop_gradient(_influence(method, meshes, flight))
-    fr = jax.lax.stop_gradient(_frame(method, meshes, flight))
-    V_c = _native_velocity_matrix(method, fr, _cat(fr.geoms, "collocation"))
-    if method.near_field_induced:
-        mid = _cat(fr.geoms, "midpoints")
-        V_m = _native_velocity_matrix(method, fr, mid, np.arange(mid.shape[0]))
-    else:
-        V_m = None
-    return Influence(V_c, V_m, jnp.asarray(flight.mach, float), fr.wake_dir, method.core_radius,
-                     tuple(m.shape for m in meshes), fr.symmetric, method.wake)
+    native_values = uses_native_kernels(method, [m.shape for m in meshes], [m.symmetric for m in meshes])
+    return jax.lax.stop_gradient(_influence(method, meshes, flight, native_values=native_values))
 
 
 def _finish(meshes, fr: _Frame, flight, reference, gamma, v_ind, residual) -> VLMSolution:
@@ -897,12 +888,19 @@ def _finish(meshes, fr: _Frame, flight, reference, gamma, v_ind, residual) -> VL
 
 
 @eqx.filter_jit
-def _influence(method: VortexLattice, meshes, flight: FlightState) -> Influence:
+def _influence(method: VortexLattice, meshes, flight: FlightState, native_values: bool = False) -> Influence:
+    """The influence matrices of `meshes`; `native_values`: from the native kernels,
+    values only (no derivative flows through them)."""
     fr = _frame(method, meshes, flight)
-    V_c = _velocity_matrix(method, fr, _cat(fr.geoms, "collocation"))
+    if native_values:
+        fr = jax.lax.stop_gradient(fr)
+        matrix = lambda points, own=None: _native_velocity_matrix(method, fr, points, own)  # noqa: E731
+    else:
+        matrix = lambda points, own=None: _velocity_matrix(method, fr, points, own)  # noqa: E731
+    V_c = matrix(_cat(fr.geoms, "collocation"))
     if method.near_field_induced:
         mid = _cat(fr.geoms, "midpoints")
-        V_m = _velocity_matrix(method, fr, mid, jnp.arange(mid.shape[0]))
+        V_m = matrix(mid, np.arange(mid.shape[0]))
     else:
         V_m = None
     return Influence(V_c, V_m, jnp.asarray(flight.mach, float), fr.wake_dir, method.core_radius,
