@@ -7,6 +7,7 @@ trimmed one (`throw=False`), the staggered loop and the naive re-assembly; stiff
 densities and targets change as arrays, not shapes.
 """
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -130,6 +131,69 @@ def test_staggered_derivative_matches_finite_differences(flexible):
     # central differences: truncation ~(h/rho)^2 ~ 1e-8 and round-off ~1e-9 / 1e-4
     # relative; the loop converges to rtol 1e-9
     assert abs(d - fd) <= 1e-6 * abs(fd)
+
+
+@pytest.mark.parametrize("trim", [False, True])
+def test_rule_jacobian_is_the_reassembled_residuals(flexible, trim):
+    # The implicit rule (staggered loop, and the Newton on the JAX kernels) forms its
+    # Jacobian from the influence frozen at the solution with its circulation (the
+    # lattice's geometry change) plus one JVP through the assembly for the alpha column,
+    # instead of forward-mode AD over every DOF through the assembly: the same matrix to
+    # rounding, at the deformed equilibrium of the flexible wing, trimmed (alpha a
+    # state) or not.
+    from jaxwing.coupling import equilibrium as eq
+
+    m, sol = flexible
+    S = m.structure
+    x = jnp.reshape(sol.q, -1)[S.rep]
+    if trim:
+        x = jnp.concatenate([x, jnp.asarray(FLIGHT.alpha)[None]])
+    params = (m, AERO, FLIGHT, Loads.zeros(S), jnp.asarray(TARGET), None)
+    static = (trim, True)
+    J_rule = jax.jit(lambda x, p: eq._internal_jacobian(x, p, static) + jax.jacfwd(lambda y: eq._linearised(y, p, fn=eq._external, static=static))(x))(x, params)
+    J_ad = jax.jit(lambda x, p: eq._residual_and_jacobian(x, p, static)[1][0])(x, params)
+    # compared on the aerodynamic part (J - K, the structural tangent K is common and
+    # its axial terms are 1e5 times larger)
+    K = eq._internal_jacobian(x, params, static)
+    aero_rule, aero_ad = J_rule - K, J_ad - K
+    scale = float(jnp.max(jnp.abs(aero_ad)))
+    assert scale > 0
+    # measured 2.6e-11 (fixed alpha) and 1.1e-11 (trimmed) of the largest entry: the
+    # rounding of the near-collinear bound-segment pairs' derivatives; without the exact
+    # alpha column the trimmed case is 1.5e-3 off
+    np.testing.assert_allclose(aero_rule, aero_ad, rtol=0, atol=1e-9 * scale)
+
+
+def test_rule_tangents_of_the_lattice_parameters_match_finite_differences(flexible):
+    # The implicit rule differentiates the re-assembled residual w.r.t. the parameters
+    # through the influence frozen at the solution with its circulation (exact for the
+    # geometry), plus a column through the assembly for alpha and Mach, which move the
+    # lattice itself (wake direction, Prandtl-Glauert stretch): against central
+    # differences of the solve, for alpha, Mach and a jig twist mode (outputs: tip
+    # deflection, tip twist, CL). Values and tangents from one compiled linearisation.
+    m, _ = flexible
+    mesh = m.meshes[0]
+    V0 = mesh.vertices
+
+    def outputs(p):
+        da, dm, tw = p[0], p[1], p[2]
+        fl = eqx.tree_at(lambda f: (f.alpha, f.mach), FLIGHT, (FLIGHT.alpha + da, 0.4 + dm))
+        ang = tw * V0[..., 1] / SPAN  # nose-up twist growing linearly to the tip
+        x, z = V0[..., 0], V0[..., 2]
+        V = jnp.stack([x * jnp.cos(ang) + z * jnp.sin(ang), V0[..., 1], z * jnp.cos(ang) - x * jnp.sin(ang)], -1)
+        mm = eqx.tree_at(lambda a: a.meshes, m, (eqx.tree_at(lambda s: s.vertices, mesh, V),))
+        sol = solve_aeroelastic(mm, AERO, fl, Loads.zeros(m.structure), solver=CoupledNewton(check_divergence=False))
+        return jnp.stack([sol.q[-1, 2], sol.q[-1, 4], sol.loads.CL])
+
+    p0 = jnp.zeros(3)
+    value = lambda p: jax.linearize(outputs, p)[0]
+    _, tangent = jax.linearize(outputs, p0)
+    for i, h in enumerate((1e-5, 1e-4, 1e-5)):
+        e = jnp.eye(3)[i] * h
+        fd = (value(p0 + e) - value(p0 - e)) / (2 * h)
+        d = tangent(jnp.eye(3)[i])
+        # central differences: truncation ~h^2 and the solve's rtol 1e-9 / h relative
+        np.testing.assert_allclose(d, fd, rtol=1e-6, atol=1e-6 * float(jnp.max(jnp.abs(fd))))
 
 
 def test_warm_start_at_the_equilibrium_needs_no_iteration(flexible):

@@ -57,12 +57,15 @@ Derivatives: whatever the forward scheme, the converged x* is differentiated by 
 implicit function theorem of the residual that was solved: dx = -J^{-1} (dr/dtheta)
 dtheta through `jax.lax.custom_linear_solve`, so reverse mode costs one transposed
 solve (the adjoint) and forward mode one solve; the iterations are never
-differentiated. J is the Newton's last Jacobian, factorised once (the staggered
-loop forms none: the rule forms the exact Jacobian of its residual at x*). With the
-Newton's `refreeze` it lacks the influence derivative, and the solve is refined
-(`adjoint_refinements` times, y <- y + J^-1 (b - J_full y)) with exact products of the
-re-assembled residual (a JVP, or in reverse mode a VJP, through the assembly), so the
-derivatives are those of the full residual.
+differentiated. With the VLM re-assembled on the JAX kernels (the design meshes), J,
+the parameter tangent dr/dtheta and the loads at x* are all differentiated through the
+lattice frozen at x* with its circulation (`_linearised`: exact, at O(N^2) matrix
+products per direction instead of a pass over the point-filament pairs), J formed and
+factorised once. On the native kernels (1000 panels) J is the Newton's last one, which
+lacks the influence derivative, and the solve is refined (`adjoint_refinements` times,
+y <- y + J^-1 (b - J_full y)) with exact products of the re-assembled residual (a JVP,
+or in reverse mode a VJP, through the native kernels). With an influence frozen on the
+jig the Newton's J is exact for its residual; the staggered loop forms none of its own.
 
 Checks reported with every solve (`AeroelasticSolution`): the divergence dynamic
 pressure of the system linearised at the state reached (both solvers: the VLM
@@ -488,14 +491,95 @@ def _influence_at(x, params, static, lattice_derivative=False, constant=False):
     return aero.influence(meshes, fl, reference=model.reference if lattice_derivative else None, validate=False)
 
 
+def _lattice_rule(params) -> bool:
+    """Whether derivatives at the solution go through `_linearised`: the VLM
+    re-assembled (params carry no influence) on the JAX kernels (the design meshes)."""
+    return params[5] is None and _is_vlm(params[1]) and not _native_vlm(params)
+
+
+# the flight-state leaves the lattice geometry depends on: the wake direction (alpha,
+# beta) and the Prandtl-Glauert stretch (Mach); a frozen influence holds them fixed
+_LATTICE_FLIGHT = ("alpha", "beta", "mach")
+
+
+@eqx.filter_custom_jvp
+def _linearised(x, params, *, fn, static):
+    """fn(x, params, static) (the residual, or the loads at x, with the VLM re-assembled:
+    params carry no influence), differentiated through the influence frozen at x with its
+    circulation.
+
+    Forward-mode AD through the assembly costs O(N^2) kernel work per direction (301
+    of the 466 ms of the OpenAeroStruct tube wing's total derivatives: 186 DOFs, 60
+    panels), and every cotangent of reverse mode the same. The influence frozen at x
+    with its circulation carries the change of the lattice geometry with the deformation
+    and the jig geometry to first order (`VortexLattice.influence(..., reference=)`: one
+    pass over the point-filament pairs), so the tangents of its frozen evaluation are
+    those of the re-assembled VLM w.r.t. every structural DOF, geometry, structure, load
+    and onset-flow parameter, at O(N^2) matrix products per direction. Only alpha (the
+    trimmed unknown, or the flight's), beta and Mach move the lattice itself (wake
+    direction, Prandtl-Glauert stretch): their columns come from one forward JVP each
+    through the assembly, times their tangents (so the rule stays linear and cheap to
+    transpose). A tangent of the aerodynamic method itself (e.g. its core radius) is
+    differentiated through the assembly."""
+    return fn(x, params, static)
+
+
+def _add_scaled(t, column, scale):
+    return jax.tree.map(lambda a, c: a + c * scale if eqx.is_inexact_array(a) else a, t, column)
+
+
+@_linearised.def_jvp
+def _linearised_jvp(primals, tangents, *, fn, static):
+    x, params = primals
+    t_x, t_params = tangents
+    diff, nondiff = eqx.partition(params, eqx.is_inexact_array)
+    if t_params is None:
+        t_params = jax.tree.map(lambda _: None, diff)
+    is_none = lambda v: v is None  # noqa: E731
+    moving = jax.tree.map(lambda p, t: p is not None and t is not None, diff, t_params, is_leaf=is_none)
+    dyn, const = eqx.partition(diff, moving)
+    t_dyn = eqx.filter(t_params, moving, is_leaf=is_none)
+    full = lambda y, d: fn(y, eqx.combine(d, const, nondiff), static)  # noqa: E731
+    if any(t is not None for t in jax.tree.leaves(t_dyn[1], is_leaf=is_none)):
+        tx = jnp.zeros_like(x) if t_x is None else t_x
+        return jax.jvp(full, (x, dyn), (tx, t_dyn))
+    t_flight = t_dyn[2]
+    names = [k for k in _LATTICE_FLIGHT if t_flight is not None and getattr(t_flight, k) is not None]
+    if names:  # constants in the frozen evaluation's tangent; columns below
+        get, none = (lambda t: tuple(getattr(t[2], k) for k in names)), (None,) * len(names)
+        const = eqx.tree_at(get, const, replace=get(dyn), is_leaf=is_none)
+        dyn = eqx.tree_at(get, dyn, replace=none, is_leaf=is_none)
+        t_dyn = eqx.tree_at(get, t_dyn, replace=none, is_leaf=is_none)
+    trim = static[0]
+    influence = jax.lax.stop_gradient(_influence_at(x, params, static, lattice_derivative=True))
+    frozen = lambda y, d: fn(y, _with_influence(eqx.combine(d, const, nondiff), influence), static)  # noqa: E731
+    tx = None if t_x is None else (t_x.at[-1].set(0.0) if trim else t_x)
+    if tx is None:
+        out, t_out = jax.jvp(lambda d: frozen(x, d), (dyn,), (t_dyn,))
+    elif all(t is None for t in jax.tree.leaves(t_dyn, is_leaf=is_none)):
+        out, t_out = jax.jvp(lambda y: frozen(y, dyn), (x,), (tx,))
+    else:
+        out, t_out = jax.jvp(frozen, (x, dyn), (tx, t_dyn))
+    if trim and t_x is not None:
+        e = jnp.zeros_like(x).at[-1].set(1.0)
+        t_out = _add_scaled(t_out, jax.jvp(lambda y: fn(y, params, static), (x,), (e,))[1], t_x[-1])
+    for k in names:
+        value = getattr(params[2], k)
+        with_k = lambda v: params[:2] + (eqx.tree_at(lambda f: getattr(f, k), params[2], v),) + params[3:]  # noqa: E731,B023
+        column = jax.jvp(lambda v: fn(x, with_k(v), static), (value,), (jnp.ones_like(value),))[1]  # noqa: B023
+        t_out = _add_scaled(t_out, column, getattr(t_flight, k))
+    return out, t_out
+
+
+def _solution_loads(x, params, static):
+    """AeroLoads at x (the re-assembled VLM, or with the influence in params)."""
+    model, aero, flight = params[:3]
+    q, alpha = _split(x, static[0], flight.alpha)
+    return aero_nodal_loads(model, aero, _flight_at(flight, alpha), model.structure.to_full(q), params[5])[1]
+
+
 def _with_influence(params, influence):
     return params[:5] + (influence,)
-
-
-def _reassembled_residual(x, params, static):
-    """The residual with the influence assembled on the deformed shape itself: the
-    frozen-influence evaluation on its own mesh is the full VLM to rounding."""
-    return _residual(x, _with_influence(params, _influence_at(x, params, static)), static)
 
 
 def _staggered(x0, params, static, solver: Staggered):
@@ -571,18 +655,24 @@ def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
     t_params, _ = tangents
     x, stats, Js = _equilibrium(params, x0, static=static, solver=solver, refrozen=refrozen)
     staggered = isinstance(solver, Staggered)
-    if staggered:
+    lattice = _lattice_rule(params)
+    if lattice:
+        # the re-assembled VLM on the JAX kernels: the exact Jacobian at x*, formed once
+        # through the lattice frozen there (no refinement, no pass through the
+        # assembly per direction or cotangent)
+        J = _internal_jacobian(x, params, static) + jax.jacfwd(
+            lambda y: _linearised(y, params, fn=_external, static=static))(x)
+    elif staggered:
         # its J is the divergence check's (influence frozen): the exact Jacobian of the
-        # residual the loop solved (re-assembled when params carry no influence)
+        # residual the loop solved
         J = _residual_and_jacobian(x, params, static)[1][0]
     else:
         J = Js[0][0]
-    refine = refrozen and not staggered
-    # The re-assembled residual is the full VLM's (params carry no influence) to
-    # rounding; where the lattice runs on the native kernels the full VLM's tangents and
-    # adjoints are the cheaper ones (1000 panels), elsewhere those through the frozen
-    # assembly (the design meshes, where the JAX kernels serve).
-    res = _residual if not refine or _native_vlm(params) else _reassembled_residual
+    # the Newton's refrozen J lacks the influence derivative: refined with exact products
+    # where the lattice runs on the native kernels (their tangents and adjoints are the
+    # cheap ones at 1000 panels)
+    refine = refrozen and not staggered and not lattice
+    res = (lambda y, p, st: _linearised(y, p, fn=_residual, static=st)) if lattice else _residual
     diff, nondiff = eqx.partition(params, eqx.is_inexact_array)
     # Differentiate w.r.t. the leaves that carry a tangent only: the others are
     # constants here (no work for them, and no tangent reaches a parameter whose
@@ -726,11 +816,13 @@ def _solve_jit(model, aero, flight, dead, lift_target, alpha0, q0, solver, throw
     q, alpha = _split(x, trim, flight.alpha)
     qn = S.to_full(q)
     fl = _flight_at(flight, alpha)
-    # loads at the solution; re-frozen: the influence assembled on the deformed meshes
-    # themselves (the full VLM to rounding, with the frozen solve's cheap tangents), or
-    # the full VLM itself where it runs on the native kernels (cheap tangents there too)
-    infl = _influence_at(x, params, static) if refrozen and not _native_vlm(params) else influence
-    _, loads = aero_nodal_loads(model, aero, fl, qn, infl)
+    # loads at the solution: the re-assembled VLM with its derivatives through the
+    # lattice frozen there (JAX kernels), or as the residual had them (the native
+    # kernels, whose tangents are cheap; or the influence frozen on the jig)
+    if _lattice_rule(params):
+        loads = _linearised(x, params, fn=_solution_loads, static=static)
+    else:
+        _, loads = aero_nodal_loads(model, aero, fl, qn, influence)
     return AeroelasticSolution(qn, alpha, loads, deformed_meshes(model, qn), status, it, rn, q_div, q_inf)
 
 
