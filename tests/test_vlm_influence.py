@@ -267,3 +267,57 @@ def test_mismatched_influence_is_refused():
     other = flight_state(40.0, 1.1, alpha=0.07, mach=0.5)
     with pytest.raises(Exception, match="Mach"):
         jax.jit(lambda f: method((mesh,), f, REF, influence=infl).CL)(other)
+
+
+@pytest.mark.parametrize("kernels", ["jax", "native"])
+def test_linearisation_on_its_own_mesh_is_the_full_solve_and_its_circulation_tangent_the_frozen_one(kernels):
+    """`vlm.linearisation` (the coupled Newton's Jacobian on the native kernels): on its
+    own meshes the solve equals the full one (1e-12 per array, measured 1e-15); its
+    circulation solves the same linearised normal-wash equation as the frozen
+    influence's, so their tangents w.r.t. a bend-twist deformation agree (1e-10); with
+    the linear Kutta-Joukowski forces (no near-field velocity, the term it holds
+    fixed) so do the strip-force tangents. The JAX and native builds agree."""
+    from jaxwing.aerodynamics.vlm import Linearisation, linearisation
+
+    if kernels == "native":
+        from jaxwing.aerodynamics import native
+
+        if not native.available():
+            pytest.skip("native kernels not available")
+    mesh = half_wing()
+    for near in (True, False):
+        method = VortexLattice(kernels=kernels, near_field_induced=near)
+        lin = linearisation(method, (mesh,), FLIGHT, REF)
+        assert isinstance(lin, Linearisation)
+        full = method.solve((mesh,), FLIGHT, REF)
+        same = method.solve((mesh,), FLIGHT, REF, influence=lin)
+        assert rel_err(same.gamma[0], full.gamma[0]) < 1e-12
+        assert rel_err(flat(same.loads), flat(full.loads)) < 1e-12
+        assert rel_err(same.loads.CD_induced, full.loads.CD_induced) < 1e-12
+
+        infl = method.influence((mesh,), FLIGHT)
+        P0 = mesh.vertices
+        deformed = lambda e: (with_vertices(mesh, bend_twist(P0, e)),)  # noqa: E731
+        one = jnp.asarray(1.0)
+        g_lin, dg_lin = jax.jvp(lambda e: method.solve(deformed(e), FLIGHT, REF, influence=lin).gamma[0],
+                                (jnp.asarray(0.0),), (one,))
+        g_inf, dg_inf = jax.jvp(lambda e: method.solve(deformed(e), FLIGHT, REF, influence=infl).gamma[0],
+                                (jnp.asarray(0.0),), (one,))
+        assert rel_err(dg_lin, dg_inf) < 1e-10
+        if not near:
+            _, df_lin = jax.jvp(lambda e: flat(method(deformed(e), FLIGHT, REF, influence=lin)), (jnp.asarray(0.0),),
+                                (one,))
+            _, df_inf = jax.jvp(lambda e: flat(method(deformed(e), FLIGHT, REF, influence=infl)), (jnp.asarray(0.0),),
+                                (one,))
+            assert rel_err(df_lin, df_inf) < 1e-10
+
+
+def test_mismatched_linearisation_is_refused():
+    from jaxwing.aerodynamics.vlm import linearisation
+
+    method = VortexLattice()
+    lin = linearisation(method, (half_wing(),), FLIGHT, REF)
+    with pytest.raises(JaxwingInputError, match="Linearisation of surfaces"):
+        method.solve((half_wing(ns=6),), FLIGHT, REF, influence=lin)
+    with pytest.raises(JaxwingInputError, match="Mach number the linearisation"):
+        method.solve((half_wing(),), eqx.tree_at(lambda f: f.mach, FLIGHT, jnp.asarray(0.5)), REF, influence=lin)

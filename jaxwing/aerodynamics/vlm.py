@@ -64,7 +64,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive, check_range, check_shape, run_time_check
 from jaxwing.aerodynamics import native, vlm_kernels
@@ -413,6 +413,45 @@ class Influence(eqx.Module):
     circulation: Float[Array, " N"] | None = None
 
 
+class Linearisation(eqx.Module):
+    """The VLM solved on reference meshes, held for a solve of nearby meshes that is
+    first order in the change of the panel normals and of the onset flow
+    (`VortexLattice.solve(..., influence=linearisation)`): the circulation
+
+        Gamma = Gamma_0 + A_0^-1 (rhs - n . w_0)
+
+    with A_0 the reference influence matrix (its LU), w_0 the induced velocity of
+    Gamma_0 at the collocation points (so n . w_0 = A(n) Gamma_0), and the near-field
+    induced velocity at the bound midpoints held at that of Gamma_0. On the reference
+    meshes it is the full VLM to rounding. Its derivatives miss the change of the
+    horseshoe geometry and of the near-field velocity (a few per cent of the
+    aerodynamic stiffness), but cost one triangular solve per direction and no
+    (3, N, N) matrices: the coupled Newton's Jacobian on the native kernels (1000
+    panels), which needs no exact Jacobian (the implicit rule refines).
+
+    Attributes:
+        circulation: (N,) Gamma_0, m^2/s.
+        collocation_velocity: (N, 3) w_0, m/s (physical components, compressible).
+        midpoint_velocity: (N, 3) the induced velocity of Gamma_0 at the bound midpoints
+            (each skipping its own segment), m/s; zeros with `near_field_induced=False`.
+        lu, pivots: `jax.scipy.linalg.lu_factor` of A_0.
+        residual: relative residual of the reference solve.
+        mach, core_radius, shapes, symmetric, wake: as in `Influence`.
+    """
+
+    circulation: Float[Array, " N"]
+    collocation_velocity: Float[Array, "N 3"]
+    midpoint_velocity: Float[Array, "N 3"]
+    lu: Float[Array, "N N"]
+    pivots: Int[Array, " N"]
+    residual: Float[Array, ""]
+    mach: Float[Array, ""]
+    core_radius: Float[Array, ""]
+    shapes: tuple = eqx.field(static=True)
+    symmetric: tuple = eqx.field(static=True)
+    wake: str = eqx.field(static=True)
+
+
 class VortexLattice(eqx.Module):
     """Vortex lattice method; call as `method(meshes, flight, reference) -> AeroLoads`, or
     `method(meshes, flight, reference, influence=method.influence(jig_meshes, flight))`
@@ -485,6 +524,10 @@ class VortexLattice(eqx.Module):
             meshes, flight, reference = _validate(self, meshes, flight, reference)
         if influence is None:
             sol = _solve(self, meshes, flight, reference)
+        elif isinstance(influence, Linearisation):
+            if validate:
+                influence = _check_linearisation(self, influence, meshes, flight)
+            sol = _solve_linearised(self, meshes, flight, reference, influence)
         else:
             if validate:
                 influence = _check_influence(self, influence, meshes, flight)
@@ -745,6 +788,19 @@ def _split_gamma(gamma, lattices):
     return [gk.reshape(shape) for gk, (_, _, shape, _) in zip(jnp.split(gamma, sizes), lattices)]
 
 
+def _native_matrix(method: VortexLattice, fr: _Frame, coll, normals):
+    """(N, N) normal-wash influence matrix from the native per-filament wash fields
+    (values only)."""
+    Xs, Ws = coll * fr.stretch, normals * fr.stretch
+    blocks = []
+    for E, idx, (nc, ns), sym in _surface_lattices(fr):
+        phi, psi = native.wash_fields(Xs, Ws, E, fr.wake_dir_stretched, idx, method.core_radius, sym)
+        C, nb = Xs.shape[0], nc * ns
+        legs = _trailing_legs(phi[:, nb:].reshape(C, nc, ns + 1), psi)
+        blocks.append((phi[:, :nb].reshape(C, nc, ns) + legs[:, :, 1:] - legs[:, :, :-1]).reshape(C, nb))
+    return jnp.concatenate(blocks, axis=1)
+
+
 def _native_gamma(method: VortexLattice, fr: _Frame, coll, normals, rhs):
     """Circulation (N,) and influence matrix (N, N) with the native kernels: the matrix
     from the per-filament wash fields (constants: its LU serves the solve and, transposed,
@@ -753,13 +809,7 @@ def _native_gamma(method: VortexLattice, fr: _Frame, coll, normals, rhs):
     coefficient kernel's (`native.lattice_wash`)."""
     Xs, Ws, d, core = coll * fr.stretch, normals * fr.stretch, fr.wake_dir_stretched, method.core_radius
     lattices = _surface_lattices(fr)
-    blocks = []
-    for E, idx, (nc, ns), sym in lattices:
-        phi, psi = native.wash_fields(Xs, Ws, E, d, idx, core, sym)
-        C, nb = Xs.shape[0], nc * ns
-        legs = _trailing_legs(phi[:, nb:].reshape(C, nc, ns + 1), psi)
-        blocks.append((phi[:, :nb].reshape(C, nc, ns) + legs[:, :, 1:] - legs[:, :, :-1]).reshape(C, nb))
-    A = jnp.concatenate(blocks, axis=1)
+    A = _native_matrix(method, fr, coll, normals)
     lu_piv = jax.scipy.linalg.lu_factor(A)
 
     def matvec(g):
@@ -776,16 +826,17 @@ def _native_gamma(method: VortexLattice, fr: _Frame, coll, normals, rhs):
     return gamma, A
 
 
-def _native_velocity(method: VortexLattice, fr: _Frame, mid, gamma):
+def _native_velocity(method: VortexLattice, fr: _Frame, mid, gamma, skip_own: bool = True):
     """(N, 3) induced velocity at the bound midpoints (each skipping its own bound
-    segment), physical components, with the native kernels (`native.lattice_velocity`)."""
+    segment; with `skip_own=False` any points, skipping none), physical components,
+    with the native kernels (`native.lattice_velocity`)."""
     Xs, d, core = mid * fr.stretch, fr.wake_dir_stretched, method.core_radius
     lattices = _surface_lattices(fr)
     v, offset = 0.0, 0
     for G, (E, idx, (nc, ns), sym) in zip(_split_gamma(gamma, lattices), lattices):
         _, _, _, s, s_l = _surface_filaments(G)
         local = np.arange(Xs.shape[0]) - offset  # the bound segments come first, numbered as the panels
-        own = np.where((local >= 0) & (local < nc * ns), local, -1)
+        own = np.where((local >= 0) & (local < nc * ns) & skip_own, local, -1)
         v = v + native.lattice_velocity(Xs, E, d, s, s_l, idx, own, core, sym)
         offset += nc * ns
     return v * fr.stretch  # u' / beta: the compressible velocity
@@ -1004,6 +1055,67 @@ def _solve_frozen(method: VortexLattice, meshes, flight: FlightState, reference:
     else:
         v_ind = jnp.zeros_like(coll)
     return _finish(meshes, fr, flight, reference, gamma, v_ind, residual)
+
+
+def linearisation(method: VortexLattice, meshes, flight: FlightState, reference: Reference) -> Linearisation:
+    """The `Linearisation` of `method`'s solve of `meshes` in `flight` (values only: no
+    derivative flows through it), with the native kernels where the assembled solve
+    would use them, else from the JAX assembly. Inputs are not checked (callers check
+    them, as the coupled solver does at its entry)."""
+    meshes = tuple(meshes)
+    return jax.lax.stop_gradient(_linearisation(method, meshes, flight, reference))
+
+
+@eqx.filter_jit
+def _linearisation(method: VortexLattice, meshes, flight: FlightState, reference: Reference) -> Linearisation:
+    fr = _frame(method, meshes, flight)
+    coll, normals, mid = _cat(fr.geoms, "collocation"), _cat(fr.geoms, "normals"), _cat(fr.geoms, "midpoints")
+    rhs = -jnp.sum(_onset(flight, reference, fr.v_inf, coll) * normals, axis=-1)
+    if _native_kernels(method, fr, coll.shape[0]):
+        A = _native_matrix(method, fr, coll, normals)
+        lu, piv = jax.scipy.linalg.lu_factor(A)
+        gamma = jax.scipy.linalg.lu_solve((lu, piv), rhs)
+        w = _native_velocity(method, fr, coll, gamma, skip_own=False)
+        v = _native_velocity(method, fr, mid, gamma) if method.near_field_induced else jnp.zeros_like(mid)
+    else:
+        infl = _influence(method, meshes, flight)
+        A = jnp.einsum("kij,ik->ij", infl.collocation_velocity, normals)
+        lu, piv = jax.scipy.linalg.lu_factor(A)
+        gamma = jax.scipy.linalg.lu_solve((lu, piv), rhs)
+        w = _times(infl.collocation_velocity, gamma)
+        v = _times(infl.midpoint_velocity, gamma) if method.near_field_induced else jnp.zeros_like(mid)
+    residual = jnp.max(jnp.abs(A @ gamma - rhs)) / jnp.maximum(jnp.max(jnp.abs(rhs)), 1e-300)
+    return Linearisation(gamma, w, v, lu, piv, residual, jnp.asarray(flight.mach, float), method.core_radius,
+                         tuple(m.shape for m in meshes), fr.symmetric, method.wake)
+
+
+def _check_linearisation(method: VortexLattice, lin: Linearisation, meshes, flight: FlightState) -> Linearisation:
+    """Refuse a `Linearisation` of other meshes, another wake model or Mach number."""
+    shapes, symmetric = tuple(m.shape for m in meshes), tuple(m.symmetric for m in meshes)
+    if shapes != lin.shapes or symmetric != lin.symmetric:
+        raise JaxwingInputError(f"influence: a Linearisation of surfaces {lin.shapes} (symmetric {lin.symmetric}), "
+                                f"the meshes have {shapes} (symmetric {symmetric})")
+    if lin.wake != method.wake:
+        raise JaxwingInputError(f"influence: built with wake={lin.wake!r}, the method has wake={method.wake!r}")
+    msg = "flight.mach: differs from the Mach number the linearisation was built for (rebuild it)"
+    if isinstance(flight.mach, jax.core.Tracer) or isinstance(lin.mach, jax.core.Tracer):
+        return eqx.tree_at(lambda x: x.circulation, lin,
+                           run_time_check(lin.circulation, jnp.abs(flight.mach - lin.mach) > 1e-12, msg))
+    if abs(float(flight.mach) - float(lin.mach)) > 1e-12:
+        raise JaxwingInputError(f"{msg}: {float(flight.mach)!r} against {float(lin.mach)!r}")
+    return lin
+
+
+@eqx.filter_jit
+def _solve_linearised(method: VortexLattice, meshes, flight: FlightState, reference: Reference,
+                      lin: Linearisation) -> VLMSolution:
+    fr = _frame(method, meshes, flight)  # the (deformed) meshes: normals, points, bound vectors
+    coll, normals = _cat(fr.geoms, "collocation"), _cat(fr.geoms, "normals")
+    rhs = -jnp.sum(_onset(flight, reference, fr.v_inf, coll) * normals, axis=-1)
+    # A(n) Gamma_0 = n . w_0: the normal-wash residual of Gamma_0 on these meshes
+    gamma = lin.circulation + jax.scipy.linalg.lu_solve(
+        (lin.lu, lin.pivots), rhs - jnp.sum(normals * lin.collocation_velocity, axis=-1))
+    return _finish(meshes, fr, flight, reference, gamma, lin.midpoint_velocity, lin.residual)
 
 
 def _geometry_change(method: VortexLattice, fr: _Frame, influence: Influence):

@@ -28,7 +28,13 @@ Aerodynamics in the residual (`CoupledNewton` / `Staggered` settings):
                      iteration. Measured on the A320 2.5 g pull-up (16 elements, 64
                      panels): 6 iterations; the equilibrium equals the naive full
                      re-assembly at every evaluation (`frozen_influence=False`) to the
-                     residual tolerance (tests/test_coupling_equilibrium.py).
+                     residual tolerance (tests/test_coupling_equilibrium.py). Where
+                     the lattice runs on the native kernels (1000 panels) the
+                     iteration holds a `vlm.Linearisation` instead (the solve at the
+                     trial shape, its LU and induced velocities: no (3, N, N)
+                     matrices), whose Jacobian also misses the change of the
+                     near-field velocity: on the A320 at 40 elements and 1000 panels
+                     8 iterations instead of 7, 180 instead of 270 ms each.
     refreeze=False   influence frozen once on the jig meshes at the initial alpha, with
                      the linear Kutta-Joukowski forces (onset flow only; the near-field
                      forces of a frozen lattice miss a first-order term): the
@@ -88,7 +94,7 @@ from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive
 from jaxwing.aerodynamics.interface import AeroLoads, FlightState, Reference, SurfaceMesh
-from jaxwing.aerodynamics.vlm import VortexLattice, influence_values, uses_native_kernels
+from jaxwing.aerodynamics.vlm import VortexLattice, influence_values, linearisation, uses_native_kernels
 from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, nodal_loads
 from jaxwing.structures.loads import Loads, dead_loads, follower_loads
 from jaxwing.structures.model import BeamModel
@@ -375,9 +381,21 @@ def _evaluator(static, refrozen, lattice_derivative=False):
     is never differentiated (the implicit rule is), so that influence is assembled as
     constants: with the native kernels where the lattice runs on them."""
     if refrozen:
-        return lambda x, p: _residual_and_jacobian(
-            x, _with_influence(p, _influence_at(x, p, static, lattice_derivative, constant=True)), static)
+        def frozen_at(x, p):
+            if _native_vlm(p) and not lattice_derivative:
+                return _linearisation_at(x, p, static)
+            return _influence_at(x, p, static, lattice_derivative, constant=True)
+
+        return lambda x, p: _residual_and_jacobian(x, _with_influence(p, frozen_at(x, p)), static)
     return lambda x, p: _residual_and_jacobian(x, p, static)
+
+
+def _linearisation_at(x, params, static):
+    """`vlm.linearisation` of the meshes deformed by x, at x's alpha (constants)."""
+    model, aero, flight = params[:3]
+    q, alpha = _split(x, static[0], flight.alpha)
+    meshes = deformed_meshes(model, model.structure.to_full(q))
+    return linearisation(aero, meshes, _flight_at(flight, alpha), model.reference)
 
 
 def _newton(x0, params, static, solver: CoupledNewton, evaluate=None):
