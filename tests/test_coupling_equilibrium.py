@@ -196,6 +196,42 @@ def test_rule_tangents_of_the_lattice_parameters_match_finite_differences(flexib
         np.testing.assert_allclose(d, fd, rtol=1e-6, atol=1e-6 * float(jnp.max(jnp.abs(fd))))
 
 
+@pytest.mark.parametrize("kernels", ["jax", "native"])
+def test_coloured_jacobian_with_a_linearisation_is_forward_mode_ad(flexible, kernels):
+    # The Newton's Jacobian with a `vlm.Linearisation` (the native-kernel path) comes
+    # from 36 coloured directions in the station states, decompressed by the static
+    # station pattern, plus a VJP for the trim row and a JVP for alpha: it must equal
+    # forward-mode AD over every DOF of the same residual, at the flexible wing's
+    # equilibrium, for the wing alone and with a second surface on the same beam (a
+    # tandem wing 3 m aft and 0.5 m up: the circulations couple the two), trimmed and
+    # not. Measured 2e-16 of the largest entry.
+    from jaxwing.coupling import equilibrium as eq
+
+    if kernels == "native":
+        from jaxwing.aerodynamics import native
+
+        if not native.available():
+            pytest.skip("native kernels not available")
+    aero = VortexLattice(kernels=kernels)
+    m, sol = flexible
+    mesh, bmap = m.meshes[0], m.maps[0]
+    aft = eqx.tree_at(lambda s: s.vertices, mesh, mesh.vertices + jnp.array([3.0, 0.0, 0.5]))
+    tandem = AeroelasticModel(m.structure, (mesh, aft), (bmap, bmap), m.reference)
+    S = m.structure
+    for model in (m, tandem):
+        for trim in (False, True):
+            x = jnp.reshape(sol.q, -1)[S.rep]
+            x = jnp.concatenate([x, jnp.asarray(0.06)[None]]) if trim else x
+            params = (model, aero, FLIGHT, Loads.zeros(S), jnp.asarray(TARGET), None)
+            static = (trim, True)
+            p = eq._with_influence(params, eq._linearisation_at(x, params, static))
+            r_col, J_col = jax.jit(lambda x, p: eq._coloured_external(x, p, static))(x, p)
+            J_ad, r_ad = jax.jit(lambda x, p: jax.jacfwd(lambda y: (eq._external(y, p, static),) * 2,
+                                                         has_aux=True)(x))(x, p)
+            np.testing.assert_allclose(J_col, J_ad, rtol=0, atol=1e-12 * float(jnp.max(jnp.abs(J_ad))))
+            np.testing.assert_allclose(r_col, r_ad, rtol=0, atol=1e-12 * float(jnp.max(jnp.abs(r_ad))))
+
+
 def test_warm_start_at_the_equilibrium_needs_no_iteration(flexible):
     # Started at its own solution the Newton converges at its first evaluation (the same
     # compiled solve: the start is an array with or without a warm start).

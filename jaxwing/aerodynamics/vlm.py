@@ -1109,14 +1109,29 @@ def _check_linearisation(method: VortexLattice, lin: Linearisation, meshes, flig
 @eqx.filter_jit
 def _solve_linearised(method: VortexLattice, meshes, flight: FlightState, reference: Reference,
                       lin: Linearisation) -> VLMSolution:
+    gamma = lin.circulation + jax.scipy.linalg.lu_solve(
+        (lin.lu, lin.pivots), linearised_wash_residual(method, meshes, flight, reference, lin))
+    return linearised_solution(method, meshes, flight, reference, lin, gamma)
+
+
+def linearised_wash_residual(method: VortexLattice, meshes, flight: FlightState, reference: Reference,
+                             lin: Linearisation) -> Float[Array, " N"]:
+    """rhs - n . w_0 (N,) on `meshes`: the normal-wash residual of the reference
+    circulation, whose solve with the reference LU is the circulation change. Panel i's
+    depends on panel i's geometry only."""
     fr = _frame(method, meshes, flight)  # the (deformed) meshes: normals, points, bound vectors
     coll, normals = _cat(fr.geoms, "collocation"), _cat(fr.geoms, "normals")
     rhs = -jnp.sum(_onset(flight, reference, fr.v_inf, coll) * normals, axis=-1)
-    # A(n) Gamma_0 = n . w_0: the normal-wash residual of Gamma_0 on these meshes
-    gamma = lin.circulation + jax.scipy.linalg.lu_solve(
-        (lin.lu, lin.pivots), rhs - jnp.sum(normals * lin.collocation_velocity, axis=-1))
-    return _finish(meshes, fr, flight, reference, gamma, lin.midpoint_velocity, lin.residual)
+    return rhs - jnp.sum(normals * lin.collocation_velocity, axis=-1)  # A(n) Gamma_0 = n . w_0
 
+
+def linearised_solution(method: VortexLattice, meshes, flight: FlightState, reference: Reference,
+                        lin: Linearisation, gamma: Float[Array, " N"]) -> VLMSolution:
+    """The loads of circulation `gamma` on `meshes` with the near-field velocity of the
+    linearisation; a strip's loads depend on its own panels' geometry and circulation
+    only."""
+    return _finish(meshes, _frame(method, meshes, flight), flight, reference, gamma, lin.midpoint_velocity,
+                   lin.residual)
 
 def _geometry_change(method: VortexLattice, fr: _Frame, influence: Influence):
     """None without `influence.circulation`; else `change(points, W, self_index=False)`,

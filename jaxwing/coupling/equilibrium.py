@@ -33,8 +33,10 @@ Aerodynamics in the residual (`CoupledNewton` / `Staggered` settings):
                      iteration holds a `vlm.Linearisation` instead (the solve at the
                      trial shape, its LU and induced velocities: no (3, N, N)
                      matrices), whose Jacobian also misses the change of the
-                     near-field velocity: on the A320 at 40 elements and 1000 panels
-                     8 iterations instead of 7, 180 instead of 270 ms each.
+                     near-field velocity, and forms its Jacobian by graph colouring
+                     (`_coloured_external`): on the A320 at 40 elements and 1000
+                     panels 8 iterations instead of 7, about 100 instead of 270 ms
+                     each (the linearisation 70-90 ms, residual and Jacobian 34 ms).
     refreeze=False   influence frozen once on the jig meshes at the initial alpha, with
                      the linear Kutta-Joukowski forces (onset flow only; the near-field
                      forces of a frozen lattice miss a first-order term): the
@@ -90,12 +92,21 @@ import dataclasses
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive
 from jaxwing.aerodynamics.interface import AeroLoads, FlightState, Reference, SurfaceMesh
-from jaxwing.aerodynamics.vlm import VortexLattice, influence_values, linearisation, uses_native_kernels
-from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, nodal_loads
+from jaxwing.aerodynamics.vlm import (
+    Linearisation,
+    VortexLattice,
+    influence_values,
+    linearisation,
+    linearised_solution,
+    linearised_wash_residual,
+    uses_native_kernels,
+)
+from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, deform_stations, nodal_loads, station_loads, station_states
 from jaxwing.structures.loads import Loads, dead_loads, follower_loads
 from jaxwing.structures.model import BeamModel
 from jaxwing.structures.solve import _element_tangents, internal_forces
@@ -322,6 +333,103 @@ def _jacobian(x, params, static):
     return _internal_jacobian(x, params, static) + jax.jacfwd(_external)(x, params, static)
 
 
+# Vertex stations j and j' of a surface are perturbed together when j = j' mod 3: the
+# station loads of station i depend on stations i-1 .. i+1 only (the strips either
+# side), and panel circulations on the stations of their strip.
+_COLOURS = 3
+
+
+def _coloured_external(x, params, static):
+    """(_external(x), d_external/dx) with params' influence a `vlm.Linearisation`: the
+    aerodynamic part by graph colouring instead of one forward-mode direction per DOF.
+
+    In the station states sigma (`transfer.station_states`, linear in the nodes) the
+    station loads are Phi(sigma, Gamma), local in sigma, and Gamma = Gamma_0 +
+    A_0^-1 rho(sigma), rho panel-local; so dPhi/dsigma = Phi_sigma + Phi_Gamma A_0^-1
+    rho_sigma, where Phi_sigma and rho_sigma come from 6 x 3 coloured JVPs and Phi_Gamma
+    from 18 coloured VJPs (decompressed by the static station pattern), and the dense
+    coupling is one triangular solve with n_sigma right-hand sides. The nodal loads are
+    the transpose of the interpolation times Phi. The trim row (the lift: a sum over all
+    strips, not local) is one VJP, and the alpha column one JVP, through the
+    linearised VLM. At 1000 panels and 247 DOFs (the A320 of
+    `benchmarks/bench_aeroelastic.py`) residual and Jacobian take 34 ms instead of
+    113 ms by forward-mode AD over every DOF (mostly its O(N) geometry work per
+    direction)."""
+    model, aero, flight, dead, lift_target, lin = params
+    trim, nonlinear = static
+    S = model.structure
+    q, alpha = _split(x, trim, flight.alpha)
+    qn = S.to_full(q)
+    fl = _flight_at(flight, alpha)
+    ns1 = [m.shape[1] + 1 for m in model.meshes]
+    nsig = [6 * n for n in ns1]
+    cuts = np.cumsum(nsig)[:-1]
+
+    def stations(qn):
+        return jnp.concatenate([station_states(qn, b).reshape(-1) for b in model.maps])
+
+    def meshes_of(sig):
+        return tuple(deform_stations(m, sk.reshape(-1, 6), b)
+                     for m, sk, b in zip(model.meshes, jnp.split(sig, cuts), model.maps))
+
+    def wash(sig):
+        return linearised_wash_residual(aero, meshes_of(sig), fl, model.reference, lin)
+
+    def station_forces(sig, gamma):
+        meshes = meshes_of(sig)
+        loads = linearised_solution(aero, meshes, fl, model.reference, lin, gamma).loads
+        return jnp.concatenate([
+            station_loads(m, sk.reshape(-1, 6), b, sf, sm).reshape(-1)
+            for m, sk, b, sf, sm in zip(model.meshes, jnp.split(sig, cuts), model.maps, loads.strip_forces,
+                                        loads.strip_moments)])
+
+    sig0 = stations(qn)
+    lu = (lin.lu, lin.pivots)
+    gamma0 = lin.circulation + jax.scipy.linalg.lu_solve(lu, wash(sig0))
+
+    # static pattern: per sigma entry its surface, station and component; per panel its
+    # surface and strip (panels row-major (chordwise, spanwise) within a surface)
+    surf = np.concatenate([np.full(n, k) for k, n in enumerate(nsig)])
+    station = np.concatenate([np.repeat(np.arange(n), 6) for n in ns1])
+    seed = (station % _COLOURS) * 6 + np.concatenate([np.tile(np.arange(6), n) for n in ns1])
+    p_surf = np.concatenate([np.full(m.shape[0] * m.shape[1], k) for k, m in enumerate(model.meshes)])
+    p_strip = np.concatenate([np.tile(np.arange(m.shape[1]), m.shape[0]) for m in model.meshes])
+    seeds = jnp.asarray(np.eye(6 * _COLOURS)[seed].T)  # (18, n_sigma)
+    near = (surf[:, None] == surf[None]) & (np.abs(station[:, None] - station[None]) <= 1)
+    on_strip = (p_surf[:, None] == surf[None]) & ((p_strip[:, None] == station[None])
+                                                   | (p_strip[:, None] + 1 == station[None]))  # (N, n_sigma)
+
+    phi_sig = jax.vmap(lambda t: jax.jvp(lambda v: station_forces(v, gamma0), (sig0,), (t,))[1])(seeds)
+    rho_sig = jax.vmap(lambda t: jax.jvp(wash, (sig0,), (t,))[1])(seeds)
+    _, vjp_gamma = jax.vjp(lambda g: station_forces(sig0, g), gamma0)
+    phi_gam = jax.vmap(lambda c: vjp_gamma(c)[0])(seeds)
+    Phi_sig = jnp.where(near, phi_sig.T[:, seed], 0.0)  # [r, c] = d Phi_r / d sigma_c
+    Rho_sig = jnp.where(on_strip, rho_sig.T[:, seed], 0.0)  # (N, n_sigma)
+    Phi_gam = jnp.where(on_strip.T, phi_gam[seed], 0.0)  # (n_sigma, N)
+    D = Phi_sig + Phi_gam @ jax.scipy.linalg.lu_solve(lu, Rho_sig)
+    I = jax.jacfwd(lambda v: stations(v.reshape(qn.shape)))(qn.reshape(-1))  # (n_sigma, 6 n_nodes), constant
+    K_aero = I.T @ D @ I
+    f_aero0, _ = aero_nodal_loads(model, aero, fl, qn, lin)
+
+    def surrogate(y):  # _external with the aerodynamic loads linearised at x
+        qy, _ = _split(y, trim, flight.alpha)
+        qny = S.to_full(qy)
+        F = f_aero0 + (K_aero @ (qny - qn).reshape(-1)).reshape(qn.shape) + dead_loads(S, dead)
+        if nonlinear:
+            F = F + follower_loads(dead, qny)
+        r = -(1.0 - S.fixed) * S.to_reduced_loads(F)
+        return jnp.concatenate([r, jnp.zeros(1)]) if trim else r
+
+    jac = jax.jacfwd(surrogate)(x)
+    if not trim:
+        return _external(x, params, static), jac
+    e = jnp.zeros_like(x).at[-1].set(1.0)
+    r, col = jax.jvp(lambda y: _external(y, params, static), (x,), (e,))
+    _, vjp_trim = jax.vjp(lambda y: _external(y, params, static)[-1], x)
+    jac = jac.at[:, -1].set(col).at[-1].set(vjp_trim(jnp.ones(()))[0])
+    return r, jac
+
+
 def _scale(params, static, n):
     """Per-equation scale: characteristic force (the target lift, or the dead-load
     magnitude, over the number of nodes) on force rows and force x span on moment rows."""
@@ -366,9 +474,13 @@ def _tolerance_floor(params, scale):
 
 def _residual_and_jacobian(x, p, static):
     """(r(x), (J(x), K(x))) in one pass: the aerodynamic part by forward-mode AD (its
-    primal comes with it), the structural tangent K assembled from element-level AD
-    (kept apart for the divergence check: J - K is the load stiffness)."""
-    jac_ext, r_ext = jax.jacfwd(lambda y: (_external(y, p, static),) * 2, has_aux=True)(x)
+    primal comes with it; with a `vlm.Linearisation` in p by `_coloured_external`), the
+    structural tangent K assembled from element-level AD (kept apart for the divergence
+    check: J - K is the load stiffness)."""
+    if isinstance(p[5], Linearisation):
+        r_ext, jac_ext = _coloured_external(x, p, static)
+    else:
+        jac_ext, r_ext = jax.jacfwd(lambda y: (_external(y, p, static),) * 2, has_aux=True)(x)
     K = _internal_jacobian(x, p, static)
     return _internal(x, p, static) + r_ext, (K + jac_ext, K)
 

@@ -47,16 +47,26 @@ class MeshBeamMap(eqx.Module):
     axis_points: Float[Array, "ns1 3"]
 
 
-def _station_motion(q: Float[Array, "n_nodes 6"], bmap: MeshBeamMap):
-    """Interpolated displacement (ns+1, 3) and rotation matrices (ns+1, 3, 3)."""
+def station_states(q: Float[Array, "n_nodes 6"], bmap: MeshBeamMap) -> Float[Array, "ns1 6"]:
+    """[u (m), psi (rad)] of every vertex station, linearly interpolated between its two
+    beam nodes (linear in q)."""
     w = bmap.weight[:, None]
-    qs = (1.0 - w) * q[bmap.node_a] + w * q[bmap.node_b]
-    return qs[:, :3], jax.vmap(exp_so3)(qs[:, 3:])
+    return (1.0 - w) * q[bmap.node_a] + w * q[bmap.node_b]
+
+
+def _station_motion(s: Float[Array, "ns1 6"]):
+    """Station displacements (ns+1, 3) and rotation matrices (ns+1, 3, 3)."""
+    return s[:, :3], jax.vmap(exp_so3)(s[:, 3:])
 
 
 def deform_mesh(mesh: SurfaceMesh, q: Float[Array, "n_nodes 6"], bmap: MeshBeamMap) -> SurfaceMesh:
     """The mesh displaced and rotated with the beam state q = [u, psi] per node (m, rad)."""
-    u, R = _station_motion(q, bmap)
+    return deform_stations(mesh, station_states(q, bmap), bmap)
+
+
+def deform_stations(mesh: SurfaceMesh, s: Float[Array, "ns1 6"], bmap: MeshBeamMap) -> SurfaceMesh:
+    """The mesh with every vertex station j moved rigidly by its state s_j = [u, psi]."""
+    u, R = _station_motion(s)
     x = bmap.axis_points
     rel = mesh.vertices - x[None]  # (nc+1, ns+1, 3)
     moved = x[None] + u[None] + apply(R[None], rel)
@@ -78,6 +88,31 @@ def _station_loads(strip_forces, strip_moments):
     return F, M
 
 
+def station_loads(
+    mesh: SurfaceMesh,
+    s: Float[Array, "ns1 6"],
+    bmap: MeshBeamMap,
+    strip_forces: Float[Array, "ns 3"],
+    strip_moments: Float[Array, "ns 3"],
+) -> Float[Array, "ns1 6"]:
+    """Generalised loads conjugate to the station states s (see `nodal_loads`); station
+    j's depend on s_j and the loads of the strips either side of it only."""
+    c0 = quarter_chord_points(mesh.vertices)
+
+    def kinematics(s):
+        u, R = _station_motion(s)
+        x = bmap.axis_points
+        c = x + u + apply(R, c0 - x)
+        return c, R
+
+    (c, R), vjp = jax.vjp(kinematics, s)
+    F, M = _station_loads(strip_forces, strip_moments)
+    # <1/2 skew(M) R, dR>_F = M . dtheta for dR = skew(dtheta) R.
+    R_cot = 0.5 * jnp.sum(jax.vmap(skew)(M)[:, :, :, None] * R[:, None], axis=2)  # skew(M) @ R, see `apply`
+    (g,) = vjp((F, R_cot))
+    return g
+
+
 def nodal_loads(
     mesh: SurfaceMesh,
     q: Float[Array, "n_nodes 6"],
@@ -90,20 +125,10 @@ def nodal_loads(
 
     `mesh` is the undeformed mesh; the strip loads are those computed on
     `deform_mesh(mesh, q, bmap)`, with moments about the strip quarter-chord midpoints.
+    The station loads go to the nodes by the transpose of the interpolation.
     """
-    c0 = quarter_chord_points(mesh.vertices)
-
-    def kinematics(q):
-        u, R = _station_motion(q, bmap)
-        x = bmap.axis_points
-        c = x + u + apply(R, c0 - x)
-        return c, R
-
-    (c, R), vjp = jax.vjp(kinematics, q)
-    F, M = _station_loads(strip_forces, strip_moments)
-    # <1/2 skew(M) R, dR>_F = M . dtheta for dR = skew(dtheta) R.
-    R_cot = 0.5 * jnp.sum(jax.vmap(skew)(M)[:, :, :, None] * R[:, None], axis=2)  # skew(M) @ R, see `apply`
-    (f,) = vjp((F, R_cot))
+    s, vjp = jax.vjp(lambda q: station_states(q, bmap), q)
+    (f,) = vjp(station_loads(mesh, s, bmap, strip_forces, strip_moments))
     return f
 
 
