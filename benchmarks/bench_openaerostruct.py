@@ -49,8 +49,9 @@ Modelling differences that explain differing numbers:
     * OAS iterates the coupling with Aitken-accelerated Gauss-Seidel (atol 1e-7) and
       computes total derivatives with a direct linear solve of the assembled coupled
       Jacobian; jaxwing converges its loop to a scaled residual of 1e-9, and forms its
-      coupled Jacobian for the implicit derivatives by forward-mode AD over every
-      structural DOF (186 here): that, not the solve, is most of its derivative time.
+      exact coupled Jacobian for the implicit derivatives through the VLM influence
+      frozen at the solution with its circulation (`equilibrium._linearised`; 15 ms
+      here, against 301 ms by forward-mode AD through the assembly).
 
 Usage: python benchmarks/bench_openaerostruct.py [--reps R] [--num-y 61] [--solvers staggered newton-frozen ...]
 """
