@@ -718,19 +718,20 @@ def _staggered(x0, params, static, solver: Staggered):
     trim, nonlinear = static
     scale = _scale(params, static, x0.shape[0])
     rnorm = lambda r: jnp.max(jnp.abs(r / scale))
-    res = lambda x: _residual(x, params, static)
     S = model.structure
 
     def body(st):
-        x, rn, it, status = st
+        x, rn, it, status, e_x = st
         q, alpha = _split(x, trim, flight.alpha)
         if trim:  # re-trim alpha on the current shape: one scalar Newton step on r_t
             rt = lambda a: _external(jnp.concatenate([q, a[None]]), params, static)[-1]
             val, slope = jax.jvp(rt, (alpha,), (jnp.ones_like(alpha),))
             alpha = alpha - val / slope
-        xa = jnp.concatenate([q, alpha[None]]) if trim else q
+            xa = jnp.concatenate([q, alpha[None]])
+            e_x = _external(xa, params, static)
+        # (without trim the loads at x are the previous pass's: one VLM solve per pass)
         # Structure under the frozen external loads: Newton on the structural rows.
-        f_ext = -_external(xa, params, static)[: S.n_dof]
+        f_ext = -e_x[: S.n_dof]
 
         def s_body(k, qq):
             xq = jnp.concatenate([qq, alpha[None]]) if trim else qq
@@ -738,18 +739,22 @@ def _staggered(x0, params, static, solver: Staggered):
             K = _internal_jacobian(xq, params, static)[: S.n_dof, : S.n_dof]
             return qq - jnp.linalg.solve(K, r)
 
-        q_new = jax.lax.fori_loop(0, 6, s_body, q)
+        # the linear beam's structural problem is linear: one Newton step solves it
+        q_new = jax.lax.fori_loop(0, 6 if nonlinear else 1, s_body, q)
         q_new = q + solver.relaxation * (q_new - q)
         xn = jnp.concatenate([q_new, alpha[None]]) if trim else q_new
-        rnn = rnorm(res(xn))
+        e_n = _external(xn, params, static)
+        rnn = rnorm(_internal(xn, params, static) + e_n)
         status = jnp.where(jnp.isfinite(rnn), status, NONFINITE)
-        return xn, rnn, it + 1, status
+        return xn, rnn, it + 1, status, e_n
 
     def cond(st):
-        x, rn, it, status = st
+        x, rn, it, status, _ = st
         return (status == SUCCESSFUL) & (it < solver.max_steps) & (rn > solver.rtol)
 
-    x, rn, it, status = jax.lax.while_loop(cond, body, (x0, rnorm(res(x0)), jnp.asarray(0), jnp.asarray(SUCCESSFUL)))
+    e0 = _external(x0, params, static)
+    init = (x0, rnorm(_internal(x0, params, static) + e0), jnp.asarray(0), jnp.asarray(SUCCESSFUL), e0)
+    x, rn, it, status, _ = jax.lax.while_loop(cond, body, init)
     status = jnp.where((status == SUCCESSFUL) & (rn > solver.rtol), MAX_STEPS_REACHED, status)
     # The divergence check linearises at the state reached, as the Newton's does: with
     # the VLM influence assembled there and frozen (the exact Jacobian through the
