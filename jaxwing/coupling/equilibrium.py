@@ -163,9 +163,10 @@ class CoupledNewton(eqx.Module):
     linear beam (False). `frozen_influence`: VLM influence matrices frozen on the jig
     mesh (see the module docstring for the residual this solves). `refreeze`: with
     the frozen influence, re-assemble it on the trial shape of every iteration, so the
-    solved residual is the fully re-assembled one; the derivatives then refine the
-    frozen-Jacobian solve
-    `adjoint_refinements` times with exact products of the re-assembled residual.
+    solved residual is the fully re-assembled one; its derivatives are those of that
+    residual (on the JAX kernels through the lattice frozen at the solution, exact; on
+    the native kernels the Newton's last Jacobian refined `adjoint_refinements` times
+    with exact products of the re-assembled residual).
     `lattice_derivative`: with `refreeze`, the Jacobian of every iteration also carries
     the change of the lattice geometry with the deformation (the influence with its
     circulation, `VortexLattice.influence(..., reference=)`), which makes its
