@@ -47,3 +47,25 @@ def test_finite_and_differentiable_on_filaments():
         v = horseshoe_velocity(p, a, b, e, core_radius=1e-3)
         g = jax.jacfwd(lambda q: horseshoe_velocity(q, a, b, e, core_radius=1e-3))(p)
         assert np.all(np.isfinite(v)) and np.all(np.isfinite(g))
+
+
+def test_velocity_gradient_on_a_filament_extension_is_exact():
+    # On the line of a segment, beyond its ends (where a straight lattice's bound
+    # midpoints lie with respect to their neighbours' bound segments), the velocity is
+    # zero but its gradient across the line is not: at axial distances y1 from a and y2
+    # from b, |v| = (cos t1 - cos t2) / (4 pi h) -> h (1/y2^2 - 1/y1^2) / (8 pi) as the
+    # distance h -> 0. Likewise upstream of a semi-infinite leg, at distance L from its
+    # origin, |v| -> h / (8 pi L^2). The vortex core must not act there (a core added to
+    # |r1 x r2|^2 would give a zero gradient). Rounding only: 1e-12.
+    a, b = jnp.zeros(3), jnp.array([0.0, 1.0, 0.0])
+    p = jnp.array([0.0, 2.0, 0.0])  # y1 = 2, y2 = 1
+    dv = jax.jacfwd(lambda q: segment_velocity(q, a, b))(p)[:, 2]  # d v / d z
+    np.testing.assert_allclose(dv, [(1 - 1 / 4) / (8 * np.pi), 0, 0], rtol=1e-12, atol=1e-14)
+    d, L = jnp.array([1.0, 0.0, 0.0]), 3.0
+    dv = jax.jacfwd(lambda q: semi_infinite_velocity(q, jnp.zeros(3), d))(jnp.array([-L, 0.0, 0.0]))[:, 2]
+    np.testing.assert_allclose(dv, [0, -1 / (8 * np.pi * L**2), 0], rtol=1e-12, atol=1e-14)
+    # and the value close to the line, against the angle formula (h = 1e-3)
+    h = 1e-3
+    cos1, cos2 = 2 / np.hypot(2, h), 1 / np.hypot(1, h)
+    v = segment_velocity(p + jnp.array([0.0, 0.0, h]), a, b)
+    np.testing.assert_allclose(v, [(cos1 - cos2) / (4 * np.pi * h), 0, 0], rtol=1e-9, atol=1e-15)

@@ -140,9 +140,8 @@ def test_influence_with_circulation_differentiates_the_full_vlm_exactly():
     surfaces (a bent and twisted symmetric wing with a deflected flap, a full-span tail
     above it), with the near-field forces, M 0.5, a pitch rate, is the full
     re-assembled VLM's to rounding (asserted 1e-10, measured 3e-15), where the plain
-    frozen tangent is 11 % off. Non-planar on purpose: a midpoint on the extension of a
-    neighbouring bound segment (a flat straight row) puts both paths' kernel derivative
-    at 0/0 under the core, which leaves ~1e-6 of rounding noise in either."""
+    frozen tangent is 11 % off. The two surfaces are bent, twisted and perturbed so that
+    the lattice is general (no symmetry helps either path)."""
     rng = np.random.default_rng(0)
     w = half_wing(flap=(0.6, 0.4, 0.9))
     w = with_vertices(w, bend_twist(w.vertices, 0.3) + 0.02 * rng.normal(size=w.vertices.shape))

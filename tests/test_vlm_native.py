@@ -3,9 +3,9 @@ reverse-mode derivatives, batching; and they refuse what they do not implement.
 
 Reference: `VortexLattice(kernels="jax")`, itself checked against published results
 and finite differences in the other VLM tests. Meshes are perturbed randomly (1 cm on
-a 4 m chord) so that no bound midpoint lies on the line of a neighbouring bound segment:
-there the regularised kernel's derivative is rounding noise in both implementations
-(its exact value is 0 inside the vortex core), and they would differ by ~1e-5.
+a 4 m chord) so that the comparisons cover general, non-planar lattices; the straight
+lattice, whose bound midpoints lie on their neighbours' bound lines, is checked against
+finite differences for both kernels in test_vlm_properties.
 Tolerances: values 1e-12 relative (the same formulas, other summation order);
 derivatives 1e-10 (tangent coefficients summed in another order)."""
 

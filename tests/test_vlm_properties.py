@@ -153,6 +153,44 @@ def test_gradients_match_central_differences():
             assert rel_err(J[k, sl], fd[k, sl]) < 1e-6, (name, g, rel_err(J[k, sl], fd[k, sl]))
 
 
+
+@pytest.mark.parametrize("kernels", ["jax", "native"])
+def test_vertex_gradients_of_a_straight_wing_match_central_differences(kernels):
+    """On an unperturbed straight (tapered, swept) half wing every bound midpoint lies on
+    the lines of its neighbours' bound segments, where the velocity gradient is finite
+    but the vortex core sits close by: CL, a weighted strip lift and a weighted strip
+    x-force (near-field induced velocity, M = 0.6) w.r.t. every vertex coordinate,
+    reverse mode against central differences (h = 1e-6 m on a 20 m wing), max-norm
+    error < 1e-6 of the largest entry (measured 1-3e-10; it was 1e-3 for CL and 2e-2
+    for the x-force with a core added to |r1 x r2|^2)."""
+    from jaxwing.aerodynamics import native
+
+    if kernels == "native" and not native.available():
+        pytest.skip("native kernels not available")
+    mesh = wing(20.0, lambda e: 3.0 - 1.5 * e, lambda e: 2.0 * e, 3, 8, half=True)
+    ref = reference(45.0, 2.3, 20.0)
+    flight = flight_state(150.0, 0.5, alpha=np.deg2rad(4.0), mach=0.6)
+    method = VortexLattice(kernels=kernels)
+    w = jnp.linspace(0.5, 1.5, 8)
+
+    def f(V):
+        loads = method((eqx.tree_at(lambda m: m.vertices, mesh, V),), flight, ref)
+        F = loads.strip_forces[0]
+        return jnp.stack([loads.CL, jnp.sum(w * F[:, 2]), jnp.sum(w * F[:, 0])])
+
+    V0 = np.asarray(mesh.vertices)
+    J = np.asarray(jax.jit(jax.jacrev(f))(jnp.asarray(V0))).reshape(3, -1)
+    fj, h = jax.jit(f), 1e-6
+    fd = np.zeros_like(J)
+    for i in range(V0.size):
+        e = np.zeros(V0.size)
+        e[i] = h
+        fd[:, i] = (np.asarray(fj(jnp.asarray(V0 + e.reshape(V0.shape))))
+                    - np.asarray(fj(jnp.asarray(V0 - e.reshape(V0.shape))))) / (2 * h)
+    for k, name in enumerate(["CL", "strip lift", "strip x-force"]):
+        err = np.max(np.abs(J[k] - fd[k])) / np.max(np.abs(fd[k]))
+        assert err < 1e-6, (name, err)
+
 def test_aero_derivatives_are_the_forward_mode_derivatives():
     """`aero_derivatives` (jvp) against central differences of the coefficients."""
     mesh, flight = _params_to_inputs(jnp.zeros(1 + 2 * (NS + 1) + 3 * (NC + 1) * (NS + 1)))

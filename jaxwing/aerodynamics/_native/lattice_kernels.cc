@@ -1,8 +1,8 @@
 // Biot-Savart kernels of the vortex lattice as XLA FFI custom calls (CPU).
 //
-// The same regularised formulas as jaxwing/aerodynamics/vlm_kernels.py (the wash
-// w . v in Lagrange form as `segment_dot` / `semi_infinite_dot`, the velocity in the
-// direct form of `segment` / `semi_infinite`), evaluated for every point against every
+// The same regularised formulas as jaxwing/aerodynamics/vlm_kernels.py (the sums of
+// squares of jaxwing/aerodynamics/biot_savart.py, in `seg_coeff` / `leg_coeff` below:
+// the wash w . v and the velocity), evaluated for every point against every
 // filament of one surface in one pass, and, in the "coefficient" handlers, with the
 // derivatives of each pair reduced on the spot:
 //   * per point: sum_f s_f d(.)/dX (the point moves), sum_f s_f d(.)/dW (wash only),
@@ -35,6 +35,66 @@ namespace {
 constexpr double kFourPi = 12.566370614359172;
 constexpr double kTiny2 = 1e-24;  // _TINY**2
 constexpr double kTiny4 = 1e-48;  // _TINY**4
+
+// Segment a -> b at r1 = p - a, r2 = p - b: v = (r1 x r2) co with
+// co = (|r1| + |r2|) / (2 pi (| |r2| r1 + |r1| r2 |^2 + rc2 |r1 - r2|^2)).
+#define JW_INLINE inline __attribute__((always_inline))
+JW_INLINE double seg_coeff(double r1x, double r1y, double r1z, double r2x, double r2y, double r2z, double rc2) {
+  double n1 = std::sqrt(r1x * r1x + r1y * r1y + r1z * r1z + kTiny2);
+  double n2 = std::sqrt(r2x * r2x + r2y * r2y + r2z * r2z + kTiny2);
+  double gx = n2 * r1x + n1 * r2x, gy = n2 * r1y + n1 * r2y, gz = n2 * r1z + n1 * r2z;
+  double r0x = r1x - r2x, r0y = r1y - r2y, r0z = r1z - r2z;
+  double M = gx * gx + gy * gy + gz * gz + rc2 * (r0x * r0x + r0y * r0y + r0z * r0z) + kTiny4;
+  return 2.0 * (n1 + n2) / (kFourPi * M);
+}
+
+// The same co and its gradients G1 = d co / d r1, G2 = d co / d r2:
+// d co = (d(|r1| + |r2|) - 4 pi co (g . dg + rc2 r0 . dr0)) / (2 pi M), with
+// dg / dr1 = |r2| I + r2 u1^T, dg / dr2 = |r1| I + r1 u2^T (u: unit vectors).
+JW_INLINE double seg_coeff_grad(double r1x, double r1y, double r1z, double r2x, double r2y, double r2z, double rc2,
+                                double &G1x, double &G1y, double &G1z, double &G2x, double &G2y, double &G2z) {
+  double n1 = std::sqrt(r1x * r1x + r1y * r1y + r1z * r1z + kTiny2);
+  double n2 = std::sqrt(r2x * r2x + r2y * r2y + r2z * r2z + kTiny2);
+  double i1 = 1.0 / n1, i2 = 1.0 / n2;
+  double gx = n2 * r1x + n1 * r2x, gy = n2 * r1y + n1 * r2y, gz = n2 * r1z + n1 * r2z;
+  double r0x = r1x - r2x, r0y = r1y - r2y, r0z = r1z - r2z;
+  double M = gx * gx + gy * gy + gz * gz + rc2 * (r0x * r0x + r0y * r0y + r0z * r0z) + kTiny4;
+  double iK = 2.0 / (kFourPi * M);
+  double co = (n1 + n2) * iK;
+  double k4 = kFourPi * co;
+  double a1 = (1.0 - k4 * (gx * r2x + gy * r2y + gz * r2z)) * i1;  // coefficient of r1 (u1 = r1 / n1)
+  double a2 = (1.0 - k4 * (gx * r1x + gy * r1y + gz * r1z)) * i2;
+  double b1 = k4 * n2, b2 = k4 * n1, c0 = k4 * rc2;
+  G1x = (a1 * r1x - b1 * gx - c0 * r0x) * iK;
+  G1y = (a1 * r1y - b1 * gy - c0 * r0y) * iK;
+  G1z = (a1 * r1z - b1 * gz - c0 * r0z) * iK;
+  G2x = (a2 * r2x - b2 * gx + c0 * r0x) * iK;
+  G2y = (a2 * r2y - b2 * gy + c0 * r0y) * iK;
+  G2z = (a2 * r2z - b2 * gz + c0 * r0z) * iK;
+  return co;
+}
+
+// Semi-infinite leg from a along the unit vector d at r = p - a: v = (d x r) co with
+// co = 1 / (2 pi (| |r| d - r |^2 + rc2)).
+JW_INLINE double leg_coeff(double rx, double ry, double rz, double dx, double dy, double dz, double rc2) {
+  double n1 = std::sqrt(rx * rx + ry * ry + rz * rz + kTiny2);
+  double hx = n1 * dx - rx, hy = n1 * dy - ry, hz = n1 * dz - rz;
+  return 2.0 / (kFourPi * (hx * hx + hy * hy + hz * hz + rc2 + kTiny4));
+}
+
+// The same co and its gradients Gr = d co / d r = -4 pi co^2 ((h . d) u - h),
+// Gd = d co / d d = -4 pi co^2 |r| h (h = |r| d - r, u = r / |r|).
+JW_INLINE double leg_coeff_grad(double rx, double ry, double rz, double dx, double dy, double dz, double rc2,
+                                double &Grx, double &Gry, double &Grz, double &Gdx, double &Gdy, double &Gdz) {
+  double n1 = std::sqrt(rx * rx + ry * ry + rz * rz + kTiny2);
+  double hx = n1 * dx - rx, hy = n1 * dy - ry, hz = n1 * dz - rz;
+  double co = 2.0 / (kFourPi * (hx * hx + hy * hy + hz * hz + rc2 + kTiny4));
+  double k = -kFourPi * co * co;
+  double hd = (hx * dx + hy * dy + hz * dz) / n1;
+  Grx = k * (hd * rx - hx); Gry = k * (hd * ry - hy); Grz = k * (hd * rz - hz);
+  Gdx = k * n1 * hx; Gdy = k * n1 * hy; Gdz = k * n1 * hz;
+  return co;
+}
 
 struct Lattice {
   int64_t K, Fs, Fl;
@@ -105,43 +165,27 @@ void wash_point(const Lattice &L, const double *p, const double *w, double rc2, 
     for (int64_t f = 0; f < Fs; f++) {
       double r1x = px - ax[f], r1y = py - ay[f], r1z = pz - az[f];
       double r2x = px - bx[f], r2y = py - by[f], r2z = pz - bz[f];
-      double s11 = r1x * r1x + r1y * r1y + r1z * r1z, s22 = r2x * r2x + r2y * r2y + r2z * r2z;
-      double s12 = r1x * r2x + r1y * r2y + r1z * r2z;
-      double n1 = std::sqrt(s11 + kTiny2), n2 = std::sqrt(s22 + kTiny2);
-      double P = (s11 - s12) * n2 - (s12 - s22) * n1;
-      double H = s11 * s22 - s12 * s12 + rc2 * (s11 + s22 - 2.0 * s12) + kTiny4;
       double trip = wx * (r1y * r2z - r1z * r2y) + wy * (r1z * r2x - r1x * r2z) + wz * (r1x * r2y - r1y * r2x);
-      phi[f] += trip * P / (kFourPi * n1 * n2 * H);
+      phi[f] += trip * seg_coeff(r1x, r1y, r1z, r2x, r2y, r2z, rc2);
     }
   } else {
 #pragma omp simd reduction(+ : sp0, sp1, sp2, sw0, sw1, sw2)
     for (int64_t f = 0; f < Fs; f++) {
       double r1x = px - ax[f], r1y = py - ay[f], r1z = pz - az[f];
       double r2x = px - bx[f], r2y = py - by[f], r2z = pz - bz[f];
-      double s11 = r1x * r1x + r1y * r1y + r1z * r1z, s22 = r2x * r2x + r2y * r2y + r2z * r2z;
-      double s12 = r1x * r2x + r1y * r2y + r1z * r2z;
-      double n1 = std::sqrt(s11 + kTiny2), n2 = std::sqrt(s22 + kTiny2);
-      double i1 = 1.0 / n1, i2 = 1.0 / n2;
-      double P = (s11 - s12) * n2 - (s12 - s22) * n1;
-      double H = s11 * s22 - s12 * s12 + rc2 * (s11 + s22 - 2.0 * s12) + kTiny4;
-      double iH = 1.0 / H;
+      double G1x, G1y, G1z, G2x, G2y, G2z;
+      double Q = seg_coeff_grad(r1x, r1y, r1z, r2x, r2y, r2z, rc2, G1x, G1y, G1z, G2x, G2y, G2z);
       double cx = r1y * r2z - r1z * r2y, cy = r1z * r2x - r1x * r2z, cz = r1x * r2y - r1y * r2x;
       double trip = wx * cx + wy * cy + wz * cz;
-      double iD = i1 * i2 * iH / kFourPi;
-      double Q = P * iD;
       phi[f] += trip * Q;
-      // dQ/ds = (dP/ds - Q dD/ds) / D, with dD/ds / D below
-      double Q11 = (n2 - 0.5 * (s12 - s22) * i1) * iD - Q * (0.5 * i1 * i1 + (s22 + rc2) * iH);
-      double Q22 = (0.5 * (s11 - s12) * i2 + n1) * iD - Q * (0.5 * i2 * i2 + (s11 + rc2) * iH);
-      double Q12 = (-n2 - n1) * iD - Q * (-2.0 * (s12 + rc2) * iH);
       double sf = s[f], ts = trip * sf, qs = Q * sf;
       // d trip / d r1 = r2 x w, d trip / d r2 = w x r1
-      double g1x = ts * (2 * Q11 * r1x + Q12 * r2x) + qs * (r2y * wz - r2z * wy);
-      double g1y = ts * (2 * Q11 * r1y + Q12 * r2y) + qs * (r2z * wx - r2x * wz);
-      double g1z = ts * (2 * Q11 * r1z + Q12 * r2z) + qs * (r2x * wy - r2y * wx);
-      double g2x = ts * (2 * Q22 * r2x + Q12 * r1x) + qs * (wy * r1z - wz * r1y);
-      double g2y = ts * (2 * Q22 * r2y + Q12 * r1y) + qs * (wz * r1x - wx * r1z);
-      double g2z = ts * (2 * Q22 * r2z + Q12 * r1z) + qs * (wx * r1y - wy * r1x);
+      double g1x = ts * G1x + qs * (r2y * wz - r2z * wy);
+      double g1y = ts * G1y + qs * (r2z * wx - r2x * wz);
+      double g1z = ts * G1z + qs * (r2x * wy - r2y * wx);
+      double g2x = ts * G2x + qs * (wy * r1z - wz * r1y);
+      double g2y = ts * G2y + qs * (wz * r1x - wx * r1z);
+      double g2z = ts * G2z + qs * (wx * r1y - wy * r1x);
       sp0 += g1x + g2x; sp1 += g1y + g2y; sp2 += g1z + g2z;
       sw0 += qs * cx; sw1 += qs * cy; sw2 += qs * cz;
       g1[f] = g1x; g1[Fs + f] = g1y; g1[2 * Fs + f] = g1z;
@@ -154,35 +198,28 @@ void wash_point(const Lattice &L, const double *p, const double *w, double rc2, 
 #pragma omp simd
     for (int64_t f = 0; f < Fl; f++) {
       double rx = px - lx[f], ry = py - ly[f], rz = pz - lz[f];
-      double s11 = rx * rx + ry * ry + rz * rz, c = dx * rx + dy * ry + dz * rz;
-      double n1 = std::sqrt(s11 + kTiny2);
       double trip = wx * (dy * rz - dz * ry) + wy * (dz * rx - dx * rz) + wz * (dx * ry - dy * rx);
-      psi[f] += trip * (n1 + c) / (kFourPi * n1 * (s11 - c * c + rc2 + kTiny4));
+      psi[f] += trip * leg_coeff(rx, ry, rz, dx, dy, dz, rc2);
     }
   } else {
 #pragma omp simd reduction(+ : sp0, sp1, sp2, sw0, sw1, sw2, sd0, sd1, sd2)
     for (int64_t f = 0; f < Fl; f++) {
       double rx = px - lx[f], ry = py - ly[f], rz = pz - lz[f];
-      double s11 = rx * rx + ry * ry + rz * rz, c = dx * rx + dy * ry + dz * rz;
-      double n1 = std::sqrt(s11 + kTiny2), i1 = 1.0 / n1;
-      double iG = 1.0 / (kFourPi * (s11 - c * c + rc2 + kTiny4));
+      double Trx, Try, Trz, Tdx, Tdy, Tdz;
+      double T = leg_coeff_grad(rx, ry, rz, dx, dy, dz, rc2, Trx, Try, Trz, Tdx, Tdy, Tdz);
       double cx = dy * rz - dz * ry, cy = dz * rx - dx * rz, cz = dx * ry - dy * rx;
       double trip = wx * cx + wy * cy + wz * cz;
-      double T = (1.0 + c * i1) * iG;  // (n1 + c) / (4 pi n1 G)
       psi[f] += trip * T;
-      double G4 = kFourPi * iG;  // 1 / G
-      double Ts = -0.5 * c * i1 * i1 * i1 * iG - T * G4;  // dT/ds11
-      double Tc = i1 * iG + 2.0 * c * T * G4;             // dT/dc
       double sf = sl[f], ts = trip * sf, qs = T * sf;
-      // d trip / d r = w x d, d trip / d d = r x w; dT/dr = 2 Ts r + Tc d, dT/dd = Tc r
-      double grx = ts * (2 * Ts * rx + Tc * dx) + qs * (wy * dz - wz * dy);
-      double gry = ts * (2 * Ts * ry + Tc * dy) + qs * (wz * dx - wx * dz);
-      double grz = ts * (2 * Ts * rz + Tc * dz) + qs * (wx * dy - wy * dx);
+      // d trip / d r = w x d, d trip / d d = r x w
+      double grx = ts * Trx + qs * (wy * dz - wz * dy);
+      double gry = ts * Try + qs * (wz * dx - wx * dz);
+      double grz = ts * Trz + qs * (wx * dy - wy * dx);
       sp0 += grx; sp1 += gry; sp2 += grz;
       sw0 += qs * cx; sw1 += qs * cy; sw2 += qs * cz;
-      sd0 += ts * Tc * rx + qs * (ry * wz - rz * wy);
-      sd1 += ts * Tc * ry + qs * (rz * wx - rx * wz);
-      sd2 += ts * Tc * rz + qs * (rx * wy - ry * wx);
+      sd0 += ts * Tdx + qs * (ry * wz - rz * wy);
+      sd1 += ts * Tdy + qs * (rz * wx - rx * wz);
+      sd2 += ts * Tdz + qs * (rx * wy - ry * wx);
       gl[f] = grx; gl[Fl + f] = gry; gl[2 * Fl + f] = grz;
     }
     sums[0] = sp0; sums[1] = sp1; sums[2] = sp2;
@@ -289,13 +326,9 @@ void velocity_value_point(const Lattice &L, const double *p, int64_t own, double
   for (int64_t f = 0; f < Fs; f++) {
     double r1x = px - ax[f], r1y = py - ay[f], r1z = pz - az[f];
     double r2x = px - bx[f], r2y = py - by[f], r2z = pz - bz[f];
-    double r0x = r1x - r2x, r0y = r1y - r2y, r0z = r1z - r2z;
     double cx = r1y * r2z - r1z * r2y, cy = r1z * r2x - r1x * r2z, cz = r1x * r2y - r1y * r2x;
-    double cross2 = cx * cx + cy * cy + cz * cz, r0sq = r0x * r0x + r0y * r0y + r0z * r0z;
-    double i1 = 1.0 / std::sqrt(r1x * r1x + r1y * r1y + r1z * r1z + kTiny2);
-    double i2 = 1.0 / std::sqrt(r2x * r2x + r2y * r2y + r2z * r2z + kTiny2);
-    double proj = r0x * (r1x * i1 - r2x * i2) + r0y * (r1y * i1 - r2y * i2) + r0z * (r1z * i1 - r2z * i2);
-    double co = (f == own ? 0.0 : s[f]) * proj / (kFourPi * (cross2 + rc2 * r0sq + kTiny4));
+    double sc = seg_coeff(r1x, r1y, r1z, r2x, r2y, r2z, rc2);
+    double co = (f == own ? 0.0 : s[f]) * sc;
     v0 += cx * co; v1 += cy * co; v2 += cz * co;
   }
   const double dx = L.dx, dy = L.dy, dz = L.dz;
@@ -304,9 +337,7 @@ void velocity_value_point(const Lattice &L, const double *p, int64_t own, double
   for (int64_t f = 0; f < Fl; f++) {
     double rx = px - lx[f], ry = py - ly[f], rz = pz - lz[f];
     double cx = dy * rz - dz * ry, cy = dz * rx - dx * rz, cz = dx * ry - dy * rx;
-    double cross2 = cx * cx + cy * cy + cz * cz;
-    double n1 = std::sqrt(rx * rx + ry * ry + rz * rz + kTiny2);
-    double co = sl[f] * (1.0 + (dx * rx + dy * ry + dz * rz) / n1) / (kFourPi * (cross2 + rc2 + kTiny4));
+    double co = sl[f] * leg_coeff(rx, ry, rz, dx, dy, dz, rc2);
     v0 += cx * co; v1 += cy * co; v2 += cz * co;
   }
   val[0] += sgn[0] * v0; val[1] += sgn[1] * v1; val[2] += sgn[2] * v2;
@@ -331,30 +362,14 @@ void velocity_coef_point(const Lattice &L, const double *p, int64_t own, double 
   for (int64_t f = 0; f < Fs; f++) {
     double r1x = px - ax[f], r1y = py - ay[f], r1z = pz - az[f];
     double r2x = px - bx[f], r2y = py - by[f], r2z = pz - bz[f];
-    double r0x = r1x - r2x, r0y = r1y - r2y, r0z = r1z - r2z;
     double cx = r1y * r2z - r1z * r2y, cy = r1z * r2x - r1x * r2z, cz = r1x * r2y - r1y * r2x;
-    double cross2 = cx * cx + cy * cy + cz * cz, r0sq = r0x * r0x + r0y * r0y + r0z * r0z;
-    double i1 = 1.0 / std::sqrt(r1x * r1x + r1y * r1y + r1z * r1z + kTiny2);
-    double i2 = 1.0 / std::sqrt(r2x * r2x + r2y * r2y + r2z * r2z + kTiny2);
-    double u1x = r1x * i1, u1y = r1y * i1, u1z = r1z * i1, u2x = r2x * i2, u2y = r2y * i2, u2z = r2z * i2;
-    double proj = r0x * (u1x - u2x) + r0y * (u1y - u2y) + r0z * (u1z - u2z);
-    double iK = 1.0 / (kFourPi * (cross2 + rc2 * r0sq + kTiny4));
-    double co = proj * iK;
+    double g1x, g1y, g1z, g2x, g2y, g2z;
+    double co = seg_coeff_grad(r1x, r1y, r1z, r2x, r2y, r2z, rc2, g1x, g1y, g1z, g2x, g2y, g2z);
     double m = (f == own) ? 0.0 : 1.0;
     double sf = s[f] * m;
     double wx = cx * co * m, wy = cy * co * m, wz = cz * co * m;
     V[f] += s0 * wx; V[CF + f] += s1 * wy; V[2 * CF + f] += s2 * wz;
     v0 += s[f] * wx; v1 += s[f] * wy; v2 += s[f] * wz;
-    double d1 = u1x * r0x + u1y * r0y + u1z * r0z, d2 = u2x * r0x + u2y * r0y + u2z * r0z;
-    // grad coeff = (grad proj - coeff grad K) / K, K = 4 pi (cross2 + rc2 r0sq);
-    // d cross2 / d r1 = 2 r2 x c, d cross2 / d r2 = 2 c x r1, d r0sq / d r1 = 2 r0 = -d r0sq / d r2
-    double k8 = 2.0 * kFourPi * co;
-    double g1x = ((u1x - u2x) + (r0x - u1x * d1) * i1 - k8 * ((r2y * cz - r2z * cy) + rc2 * r0x)) * iK;
-    double g1y = ((u1y - u2y) + (r0y - u1y * d1) * i1 - k8 * ((r2z * cx - r2x * cz) + rc2 * r0y)) * iK;
-    double g1z = ((u1z - u2z) + (r0z - u1z * d1) * i1 - k8 * ((r2x * cy - r2y * cx) + rc2 * r0z)) * iK;
-    double g2x = (-(u1x - u2x) - (r0x - u2x * d2) * i2 - k8 * ((cy * r1z - cz * r1y) - rc2 * r0x)) * iK;
-    double g2y = (-(u1y - u2y) - (r0y - u2y * d2) * i2 - k8 * ((cz * r1x - cx * r1z) - rc2 * r0y)) * iK;
-    double g2z = (-(u1z - u2z) - (r0z - u2z * d2) * i2 - k8 * ((cx * r1y - cy * r1x) - rc2 * r0z)) * iK;
     double q = co * sf, ccx = cx * sf, ccy = cy * sf, ccz = cz * sf;
     // d c / d r1: rows (0, r2z, -r2y), (-r2z, 0, r2x), (r2y, -r2x, 0)
     double a00 = ccx * g1x, a01 = q * r2z + ccx * g1y, a02 = -q * r2y + ccx * g1z;
@@ -379,23 +394,12 @@ void velocity_coef_point(const Lattice &L, const double *p, int64_t own, double 
   for (int64_t f = 0; f < Fl; f++) {
     double rx = px - lx[f], ry = py - ly[f], rz = pz - lz[f];
     double cx = dy * rz - dz * ry, cy = dz * rx - dx * rz, cz = dx * ry - dy * rx;
-    double cross2 = cx * cx + cy * cy + cz * cz;
-    double i1 = 1.0 / std::sqrt(rx * rx + ry * ry + rz * rz + kTiny2);
-    double e = dx * rx + dy * ry + dz * rz;
-    double iG = 1.0 / (kFourPi * (cross2 + rc2 + kTiny4));
-    double co = (1.0 + e * i1) * iG;
+    double grx, gry, grz, gdx, gdy, gdz;
+    double co = leg_coeff_grad(rx, ry, rz, dx, dy, dz, rc2, grx, gry, grz, gdx, gdy, gdz);
     double sf = sl[f];
     double wx = cx * co, wy = cy * co, wz = cz * co;
     Vl[f] += s0 * wx; Vl[CFl + f] += s1 * wy; Vl[2 * CFl + f] += s2 * wz;
     v0 += sf * wx; v1 += sf * wy; v2 += sf * wz;
-    // d cross2 / d r = 2 c x d, d cross2 / d d = 2 r x c; d cos1 / d r = d / n1 - e r / n1^3, d cos1 / d d = r / n1
-    double k8 = 2.0 * kFourPi * co, i3 = e * i1 * i1 * i1;
-    double grx = (dx * i1 - rx * i3 - k8 * (cy * dz - cz * dy)) * iG;
-    double gry = (dy * i1 - ry * i3 - k8 * (cz * dx - cx * dz)) * iG;
-    double grz = (dz * i1 - rz * i3 - k8 * (cx * dy - cy * dx)) * iG;
-    double gdx = (rx * i1 - k8 * (ry * cz - rz * cy)) * iG;
-    double gdy = (ry * i1 - k8 * (rz * cx - rx * cz)) * iG;
-    double gdz = (rz * i1 - k8 * (rx * cy - ry * cx)) * iG;
     double q = co * sf, ccx = cx * sf, ccy = cy * sf, ccz = cz * sf;
     // d c / d r = d x .: rows (0, -dz, dy), (dz, 0, -dx), (-dy, dx, 0)
     double a00 = ccx * grx, a01 = -q * dz + ccx * gry, a02 = q * dy + ccx * grz;
@@ -427,13 +431,9 @@ void velocity_fields_point(const Lattice &L, const double *p, int64_t own, doubl
   for (int64_t f = 0; f < Fs; f++) {
     double r1x = px - ax[f], r1y = py - ay[f], r1z = pz - az[f];
     double r2x = px - bx[f], r2y = py - by[f], r2z = pz - bz[f];
-    double r0x = r1x - r2x, r0y = r1y - r2y, r0z = r1z - r2z;
     double cx = r1y * r2z - r1z * r2y, cy = r1z * r2x - r1x * r2z, cz = r1x * r2y - r1y * r2x;
-    double cross2 = cx * cx + cy * cy + cz * cz, r0sq = r0x * r0x + r0y * r0y + r0z * r0z;
-    double i1 = 1.0 / std::sqrt(r1x * r1x + r1y * r1y + r1z * r1z + kTiny2);
-    double i2 = 1.0 / std::sqrt(r2x * r2x + r2y * r2y + r2z * r2z + kTiny2);
-    double proj = r0x * (r1x * i1 - r2x * i2) + r0y * (r1y * i1 - r2y * i2) + r0z * (r1z * i1 - r2z * i2);
-    double co = (f == own ? 0.0 : 1.0) * proj / (kFourPi * (cross2 + rc2 * r0sq + kTiny4));
+    double sc = seg_coeff(r1x, r1y, r1z, r2x, r2y, r2z, rc2);
+    double co = (f == own ? 0.0 : 1.0) * sc;
     V[f] += s0 * cx * co; V[CF + f] += s1 * cy * co; V[2 * CF + f] += s2 * cz * co;
   }
   const double dx = L.dx, dy = L.dy, dz = L.dz;
@@ -442,9 +442,7 @@ void velocity_fields_point(const Lattice &L, const double *p, int64_t own, doubl
   for (int64_t f = 0; f < Fl; f++) {
     double rx = px - lx[f], ry = py - ly[f], rz = pz - lz[f];
     double cx = dy * rz - dz * ry, cy = dz * rx - dx * rz, cz = dx * ry - dy * rx;
-    double cross2 = cx * cx + cy * cy + cz * cz;
-    double n1 = std::sqrt(rx * rx + ry * ry + rz * rz + kTiny2);
-    double co = (1.0 + (dx * rx + dy * ry + dz * rz) / n1) / (kFourPi * (cross2 + rc2 + kTiny4));
+    double co = leg_coeff(rx, ry, rz, dx, dy, dz, rc2);
     Vl[f] += s0 * cx * co; Vl[CFl + f] += s1 * cy * co; Vl[2 * CFl + f] += s2 * cz * co;
   }
 }
