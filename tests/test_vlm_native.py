@@ -132,7 +132,46 @@ def test_native_solve_batches_over_flight_states():
     g_ref = jax.vmap(jax.grad(lambda a: VortexLattice(kernels="jax")(
         meshes, eqx.tree_at(lambda fl: fl.alpha, FLIGHT, a), REF).CL))(alphas)
     assert _rel(g, g_ref) < 1e-10
+    # forward mode of the batch (the tangent primitive batched over its primals)
+    t = jax.jit(jax.vmap(lambda a: jax.jvp(cl, (a,), (jnp.ones_like(a),))[1]))(alphas)
+    assert _rel(t, g_ref) < 1e-10
 
+
+@pytest.mark.parametrize("sym", [False, True])
+def test_reverse_mode_kernel_is_the_transpose_of_the_forward_mode(sym):
+    """Forward mode contracts the coefficient kernel's arrays with the tangents; reverse
+    mode is a separate kernel (one accumulating pass, no coefficient arrays). For the
+    wash and the velocity of one lattice w.r.t. every input (points, directions, nodes,
+    wake direction, strengths), with and without the mirror image, each point skipping
+    its own segment in the velocity: <u, J t> = <J^T u, t> for random t and u (1e-12:
+    rounding), and jacrev (vmapped reverse kernel) = jacfwd (batched coefficients)."""
+    mesh = _perturbed(_swept(2, 5), 3)
+    fr = vlm._frame(VortexLattice(kernels="native"), (mesh,), FLIGHT)
+    (E, idx, _, _), = vlm._surface_lattices(fr)
+    g = fr.geoms[0]
+    X, W, Xm = g.collocation.reshape(-1, 3), g.normals.reshape(-1, 3), g.midpoints.reshape(-1, 3)
+    rng = np.random.default_rng(1)
+    s, sl = jnp.asarray(rng.normal(size=len(idx[0]))), jnp.asarray(rng.normal(size=len(idx[2])))
+    own = np.arange(Xm.shape[0])
+    d = fr.wake_dir_stretched
+
+    def wash(X, W, E, d, s, sl):
+        return native.lattice_wash(X, W, E, d, s, sl, idx, 1e-8, sym)
+
+    def velocity(X, E, d, s, sl):
+        return native.lattice_velocity(X, E, d, s, sl, idx, own, 1e-8, sym)
+
+    for f, args in ((wash, (X, W, E, d, s, sl)), (velocity, (Xm, E, d, s, sl))):
+        t = tuple(jnp.asarray(rng.normal(size=a.shape)) for a in args)
+        y, jt = jax.jvp(f, args, t)
+        u = jnp.asarray(rng.normal(size=y.shape))
+        jtu = jax.vjp(f, *args)[1](u)
+        lhs = float(jnp.sum(u * jt))
+        rhs = sum(float(jnp.sum(a * b)) for a, b in zip(jtu, t))
+        assert abs(lhs - rhs) < 1e-12 * (abs(lhs) + float(jnp.linalg.norm(u) * jnp.linalg.norm(jt))), f.__name__
+        flat = lambda v: f(v, *args[1:]).ravel()  # noqa: E731  (w.r.t. the points)
+        Jr, Jf = jax.jacrev(flat)(args[0]), jax.jacfwd(flat)(args[0])
+        assert _rel(Jr, Jf) < 1e-12, f.__name__
 
 def test_auto_uses_native_kernels_only_for_large_lattices():
     """Design meshes (64 panels) keep the JAX kernels, 1000 panels use the native ones,

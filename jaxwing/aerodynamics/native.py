@@ -7,12 +7,16 @@ evaluates the kernel ~4x faster than XLA's fused loop and, with all derivatives 
 pair reduced on the spot, the coefficients of the tangent ~17x faster than XLA's
 reverse pass (2000 points x 2255 filaments, two cores: 5.6 vs 25 ms, 22 vs 378 ms).
 
-How it stays differentiable: `lattice_wash` is a `jax.custom_jvp` function whose
-tangent is written in plain JAX as contractions of coefficient arrays (from the native
-"coefficient" kernel, computed from the primal values only) with the input tangents.
-JAX transposes those contractions (reverse mode costs a matrix-vector product per
-coefficient array), batches them (jacfwd over many directions becomes matrix
-products), and never needs to differentiate or transpose the custom call itself.
+How it stays differentiable: `lattice_wash` and `lattice_velocity` are `jax.custom_jvp`
+functions whose tangent is one primitive (`_Tangent`), linear in the input tangents:
+* forward mode evaluates it as contractions of coefficient arrays (from the native
+  "coefficient" kernel, computed from the primal values only) with the input tangents,
+  and batches over tangents (jacfwd over many directions becomes matrix products);
+* its transpose (reverse mode) is the native "vjp" kernel: one pass over the pairs that
+  accumulates the cotangent-weighted derivatives of each pair on the spot, so nothing of
+  the size points x filaments (or points x nodes) is written. 1000-panel half wing, two
+  cores: the velocity's coefficients took 90 ms and their transposed products more, the
+  vjp kernel takes ~25 ms.
 Second derivatives through these kernels are not implemented: they raise; use
 `VortexLattice(kernels="jax")` for those.
 
@@ -40,6 +44,8 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.extend.core import Primitive
+from jax.interpreters import ad, batching, mlir
 
 _SOURCE = Path(__file__).resolve().parent / "_native" / "lattice_kernels.cc"
 _FLAGS = ["-O3", "-std=c++17", "-shared", "-fPIC", "-fopenmp-simd", "-fno-math-errno", "-fno-trapping-math", "-w"]
@@ -55,7 +61,7 @@ AUTO_MAX_BYTES = 4 * 2**30
 
 _TARGETS = {"jaxwing_lattice_wash_value": "JwWashValue", "jaxwing_lattice_wash_coef": "JwWashCoef",
             "jaxwing_lattice_velocity_value": "JwVelocityValue", "jaxwing_lattice_velocity_coef": "JwVelocityCoef",
-            "jaxwing_lattice_velocity_fields": "JwVelocityFields"}
+            "jaxwing_lattice_velocity_fields": "JwVelocityFields", "jaxwing_lattice_vjp": "JwVjp"}
 
 
 def _cpu_flags() -> list[str]:
@@ -171,11 +177,6 @@ def _no_core_tangent(t):
                                   "radius; use VortexLattice(kernels='jax') to differentiate it")
 
 
-def _sum(terms, like):
-    terms = [t for t in terms if t is not None]
-    return sum(terms[1:], terms[0]) if terms else jnp.zeros_like(like)
-
-
 def wash_fields(X, W, E, d, idx, core_radius, sym: bool):
     """Per-filament wash fields (Phi (C, Fs), Psi (C, Fl)): w_i . v at point X_i (and
     its mirror image with `sym`) of the unit segment E[ia[f]] -> E[ib[f]] and of the
@@ -198,19 +199,30 @@ def _wash(X, W, E, d, s, sl, rc2, idx, sym):
 
 def _wash_jvp(idx, sym, primals, tangents):
     X, W, E, d, s, sl, rc2 = (_no_second_order(p) for p in primals)
-    dX, dW, dE, dd, ds, dsl, drc2 = tangents
-    _no_core_tangent(drc2)
-    phi, psi, rx, rw, gd, me = _wash_call(True, X, W, E, d, s, sl, idx.a, rc2, sym)
-    val = phi @ s + psi @ sl
-    t = _sum([None if _zero(dX) else jnp.sum(rx * dX, -1), None if _zero(dW) else jnp.sum(rw * dW, -1),
-              None if _zero(dE) else me.reshape(X.shape[0], -1) @ dE.reshape(-1), None if _zero(dd) else gd @ dd,
-              None if _zero(ds) else phi @ ds, None if _zero(dsl) else psi @ dsl], val)
-    return val, t
+    _no_core_tangent(tangents[-1])
+    val = _wash(X, W, E, d, s, sl, rc2, idx, sym)
+    return val, _tangent("wash", (X, W, E, d, s, sl, rc2), tangents[:-1], idx=idx, own=None, sym=sym)
 
 
 _wash.defjvp(_wash_jvp, symbolic_zeros=True)
 
 
+def _wash_tangent(primals, tangents, idx, own, sym):
+    """Forward mode of the wash: (B, C) for tangents with a leading batch axis B."""
+    X, W, E, d, s, sl, rc2 = primals
+    dX, dW, dE, dd, ds, dsl = tangents
+    phi, psi, rx, rw, gd, me = _wash_call(True, X, W, E, d, s, sl, idx.a, rc2, sym)
+    C = X.shape[0]
+    return _sum_terms([None if dX is None else jnp.sum(rx * dX, -1), None if dW is None else jnp.sum(rw * dW, -1),
+                       None if dE is None else dE.reshape(dE.shape[0], -1) @ me.reshape(C, -1).T,
+                       None if dd is None else dd @ gd.T, None if ds is None else ds @ phi.T,
+                       None if dsl is None else dsl @ psi.T])
+
+
+def _wash_cotangent(primals, ct, idx, own, sym):
+    """Reverse mode of the wash: the cotangents of (X, W, E, d, s, sl) for the output's ct (C,)."""
+    X, W, E, d, s, sl, rc2 = primals
+    return _vjp_call(X, W, E, d, s, sl, idx.a, np.full(X.shape[0], -1, np.int32), rc2, ct, sym)
 def lattice_wash(X, W, E, d, s, sl, idx, core_radius, sym: bool):
     """(C,): sum_f s_f w_i . v_f(X_i) + sum_l sl_l w_i . v_l(X_i), the wash at points X
     (C, 3) along W (C, 3) of the filaments of one lattice with strengths s (Fs,) and sl
@@ -233,21 +245,133 @@ def _velocity(X, E, d, s, sl, rc2, idx, own, sym):
 
 def _velocity_jvp(idx, own, sym, primals, tangents):
     X, E, d, s, sl, rc2 = (_no_second_order(p) for p in primals)
-    dX, dE, dd, ds, dsl, drc2 = tangents
-    _no_core_tangent(drc2)
-    val, V, Vl, jx, jd, me = _velocity_call(True, X, E, d, s, sl, idx.a, own.a[0], rc2, sym)
-    C = X.shape[0]
-    # 2-D matrix products (a transposed one in reverse mode): XLA's dots on the 4-D
-    # layouts copied the arrays first (72 against 5 ms for the 3000 x 3765 one)
-    t = _sum([None if _zero(dX) else jnp.einsum("ckj,cj->ck", jx, dX),
-              None if _zero(dE) else (me.reshape(3 * C, -1) @ dE.reshape(-1)).reshape(C, 3),
-              None if _zero(dd) else jd @ dd,
-              None if _zero(ds) else (V.reshape(3 * C, -1) @ ds).reshape(3, C).T,
-              None if _zero(dsl) else (Vl.reshape(3 * C, -1) @ dsl).reshape(3, C).T], val)
-    return val, t
+    _no_core_tangent(tangents[-1])
+    val = _velocity(X, E, d, s, sl, rc2, idx, own, sym)
+    return val, _tangent("velocity", (X, E, d, s, sl, rc2), tangents[:-1], idx=idx, own=own, sym=sym)
 
 
 _velocity.defjvp(_velocity_jvp, symbolic_zeros=True)
+
+
+def _velocity_tangent(primals, tangents, idx, own, sym):
+    """Forward mode of the velocity: (B, C, 3) for tangents with a leading batch axis B."""
+    X, E, d, s, sl, rc2 = primals
+    dX, dE, dd, ds, dsl = tangents
+    _, V, Vl, jx, jd, me = _velocity_call(True, X, E, d, s, sl, idx.a, own.a[0], rc2, sym)
+    C = X.shape[0]
+    # 2-D matrix products (a transposed one in reverse mode): XLA's dots on the 4-D
+    # layouts copied the arrays first (72 against 5 ms for the 3000 x 3765 one)
+    t = _sum_terms([None if dX is None else jnp.einsum("ckj,bcj->bck", jx, dX),
+                    None if dE is None else (dE.reshape(dE.shape[0], -1) @ me.reshape(3 * C, -1).T).reshape(-1, C, 3),
+                    None if dd is None else jnp.einsum("ckj,bj->bck", jd, dd),
+                    None if ds is None else jnp.swapaxes((ds @ V.reshape(3 * C, -1).T).reshape(-1, 3, C), 1, 2),
+                    None if dsl is None else jnp.swapaxes((dsl @ Vl.reshape(3 * C, -1).T).reshape(-1, 3, C), 1, 2)])
+    return t
+
+
+def _velocity_cotangent(primals, ct, idx, own, sym):
+    """Reverse mode of the velocity: the cotangents of (X, E, d, s, sl) for the output's
+    ct (C, 3): the wash's reverse pass with the cotangent as the direction."""
+    X, E, d, s, sl, rc2 = primals
+    gX, _, gE, gd, gs, gsl = _vjp_call(X, ct, E, d, s, sl, idx.a, own.a[0], rc2, jnp.ones(X.shape[0], X.dtype), sym)
+    return gX, gE, gd, gs, gsl
+
+
+def _vjp_call(X, W, E, d, s, sl, idx, own, rc2, lam, sym):
+    ia, ib, il = idx
+    C, K, f64 = X.shape[0], E.shape[0], X.dtype
+    shapes = [jax.ShapeDtypeStruct((C, 3), f64)] * 2 + [jax.ShapeDtypeStruct((K, 3), f64), jax.ShapeDtypeStruct((3,), f64),
+                                                       jax.ShapeDtypeStruct((ia.shape[0],), f64),
+                                                       jax.ShapeDtypeStruct((il.shape[0],), f64)]
+    return _ffi("jaxwing_lattice_vjp", shapes, X, W, E, d, s, sl, ia, ib, il, np.ascontiguousarray(own, np.int32),
+                rc2, lam, sym=sym)
+
+
+# ------------------------------------------------------------- the tangent primitive
+
+
+def _sum_terms(terms):
+    terms = [t for t in terms if t is not None]
+    return sum(terms[1:], terms[0])
+
+
+_KINDS = {"wash": (7, _wash_tangent, _wash_cotangent), "velocity": (6, _velocity_tangent, _velocity_cotangent)}
+_tangent_p = Primitive("jaxwing_lattice_tangent")
+
+
+def _tangent(kind, primals, tangents, **params):
+    """The tangent of the wash or the velocity: one `_tangent_p` on the primals and the
+    nonzero tangents (`present` says which)."""
+    present = tuple(not _zero(t) for t in tangents)
+    if not any(present):
+        n_out = (primals[0].shape[0],) if kind == "wash" else primals[0].shape
+        return jnp.zeros(n_out, primals[0].dtype)
+    return _tangent_p.bind(*primals, *(t for t, p in zip(tangents, present) if p), kind=kind, present=present, **params)
+
+
+def _unpack(args, kind, present):
+    n = _KINDS[kind][0]
+    it = iter(args[n:])
+    return args[:n], [next(it) if p else None for p in present]
+
+
+def _tangent_forward(*args, kind, present, **params):
+    primals, tangents = _unpack(args, kind, present)
+    out = _KINDS[kind][1](primals, [None if t is None else t[None] for t in tangents], **params)
+    return out[0]
+
+
+def _tangent_abstract(*avals, kind, present, **params):
+    C = avals[0].shape[0]
+    return jax.core.ShapedArray((C,) if kind == "wash" else (C, 3), avals[0].dtype)
+
+
+def _tangent_transpose(ct, *args, kind, present, **params):
+    n = _KINDS[kind][0]
+    if any(ad.is_undefined_primal(a) for a in args[:n]):
+        raise NotImplementedError("jaxwing: the native lattice tangent is linear in the tangents only")
+    primals = args[:n]
+    if type(ct) is ad.Zero:
+        cts = [None] * len(present)
+    else:
+        cts = list(_KINDS[kind][2](primals, ct, **params))
+    it = iter(cts[i] for i, p in enumerate(present) if p)
+    return [None] * n + [next(it) if ad.is_undefined_primal(a) else None for a in args[n:]]
+
+
+def _tangent_batch(args, dims, *, kind, present, **params):
+    n = _KINDS[kind][0]
+    size = next(a.shape[d] for a, d in zip(args, dims) if d is not None)
+    if all(d is None for d in dims[:n]):
+        # directions only (jacfwd): the coefficients once, contracted with all of them
+        primals, tangents = _unpack([a if d is None else jnp.moveaxis(a, d, 0)
+                                     for a, d in zip(args, dims)], kind, present)
+        _, dims_t = _unpack(list(dims), kind, present)
+        tangents = [None if t is None else (jnp.broadcast_to(t, (size,) + t.shape) if dt is None else t)
+                    for t, dt in zip(tangents, dims_t)]
+        return _KINDS[kind][1](primals, tangents, **params), 0
+    # batched primals (vmap over flight states): one case after the other
+    moved = [jnp.moveaxis(a, d, 0) for a, d in zip(args, dims) if d is not None]
+
+    def one(xs):
+        it = iter(xs)
+        full = [a if d is None else next(it) for a, d in zip(args, dims)]
+        return _tangent_p.bind(*full, kind=kind, present=present, **params)
+
+    return jax.lax.map(one, moved), 0
+
+
+def _tangent_jvp(primals, tangents, **params):
+    raise NotImplementedError("jaxwing: second derivatives through the native lattice kernels are not "
+                              "implemented; use VortexLattice(kernels='jax') for them")
+
+
+_tangent_p.def_impl(_tangent_forward)
+_tangent_p.def_abstract_eval(_tangent_abstract)
+mlir.register_lowering(_tangent_p, mlir.lower_fun(_tangent_forward, multiple_results=False))
+ad.primitive_transposes[_tangent_p] = _tangent_transpose
+ad.primitive_jvps[_tangent_p] = _tangent_jvp
+batching.primitive_batchers[_tangent_p] = _tangent_batch
 
 
 def velocity_fields(X, E, d, idx, own, core_radius, sym: bool):

@@ -9,20 +9,25 @@
 //     sum_l s_l d(.)/dd (the wake direction);
 //   * per point and lattice node: sum over the filaments ending at the node.
 // These are the coefficients of the tangent, which jaxwing/aerodynamics/native.py
-// contracts with the input tangents in plain JAX (so that JAX transposes matrix
-// products, not the kernel). Why: XLA's reverse pass over the point x filament pairs
-// costs 10-15x its fused forward kernel on a CPU; one hand-written pass costs ~4x.
+// contracts with the input tangents in plain JAX (forward mode). The "vjp" handler is
+// the reverse mode: the same pair derivatives, weighted by the cotangent and summed into
+// per-point, per-node and per-filament cotangents, with nothing of the size points x
+// filaments written. Why: XLA's reverse pass over the point x filament pairs costs
+// 10-15x its fused forward kernel on a CPU; the vjp kernel ~3x the value kernel.
+// Rows of points are shared out over XLA's intra-op thread pool (`parallel_blocks`).
 //
 // Inputs: points X (C,3), directions W (C,3) (wash), lattice nodes E (K,3), unit wake
 // direction d (3), filament strengths s (Fs) (segments ia -> ib, node indices) and
 // sl (Fl) (semi-infinite wake legs from node il along d), own (C) (velocity: the
-// segment each point skips, -1 for none), rc2 (0-d: the core radius squared). Attribute:
-// sym (1: add the mirror image y -> -y of the point, as in vlm._field).
+// segment each point skips, -1 for none), rc2 (0-d: the core radius squared), lam (C)
+// (vjp: the cotangent of each point's wash). Attribute: sym (1: add the mirror image y -> -y of the point, as in vlm._field).
 // All arrays are row-major float64 / int32.
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <thread>
 #include <vector>
 
@@ -128,21 +133,48 @@ Lattice gather(ffi::Buffer<ffi::F64> &E, ffi::Buffer<ffi::F64> &d, ffi::Buffer<f
   return L;
 }
 
-// Rows [0, C) split over the machine's threads (rows are independent).
-template <class F>
-void parallel_rows(int64_t C, int64_t work_per_row, F &&fn) {
+// The number of threads for C rows of work_per_row pairs each.
+int64_t row_threads(int64_t C, int64_t work_per_row) {
   int64_t n = std::max<int64_t>(1, std::min<int64_t>(std::thread::hardware_concurrency(), 64));
   if (C * work_per_row < (1 << 16)) n = 1;  // small: not worth a thread
-  n = std::min(n, C);
-  if (n <= 1) { fn(0, C); return; }
-  std::vector<std::thread> pool;
-  int64_t step = (C + n - 1) / n;
-  for (int64_t t = 1; t < n; t++) {
-    int64_t lo = t * step, hi = std::min(C, lo + step);
-    if (lo < hi) pool.emplace_back([&fn, lo, hi] { fn(lo, hi); });
-  }
-  fn(0, std::min(C, step));
-  for (auto &th : pool) th.join();
+  return std::max<int64_t>(1, std::min(n, C));
+}
+
+// Rows [0, C) in blocks, shared by the calling thread and n - 1 tasks on XLA's
+// intra-op thread pool: fn(slot, lo, hi), slot < n naming the worker (for per-worker
+// accumulators). Why XLA's pool and not threads of our own: its idle workers keep
+// spinning for a while, so a thread of ours found no free core and the kernels ran at
+// one core's speed inside a jitted solve. Blocks are claimed from an atomic counter, and
+// the caller only waits for blocks that someone has claimed: a task that starts late
+// finds no work and touches nothing (no deadlock when the pool is busy).
+struct BlockState {
+  std::atomic<int64_t> next{0}, done{0}, slot{0};
+};
+
+template <class F>
+void parallel_blocks(ffi::ThreadPool &pool, int64_t C, int64_t n, F &&fn) {
+  if (n <= 1) { fn(0, 0, C); return; }
+  const int64_t step = (C + 4 * n - 1) / (4 * n), nblocks = (C + step - 1) / step;
+  auto st = std::make_shared<BlockState>();
+  auto *fp = &fn;
+  auto work = [st, fp, nblocks, step, C]() {
+    int64_t slot = -1;
+    for (;;) {
+      int64_t b = st->next.fetch_add(1);
+      if (b >= nblocks) break;
+      if (slot < 0) slot = st->slot.fetch_add(1);
+      (*fp)(slot, b * step, std::min(C, (b + 1) * step));
+      st->done.fetch_add(1, std::memory_order_release);
+    }
+  };
+  for (int64_t t = 1; t < n; t++) pool.Schedule([work]() { work(); });
+  work();
+  while (st->done.load(std::memory_order_acquire) < nblocks) std::this_thread::yield();
+}
+
+template <class F>
+void parallel_rows(ffi::ThreadPool &pool, int64_t C, int64_t work_per_row, F &&fn) {
+  parallel_blocks(pool, C, row_threads(C, work_per_row), [&fn](int64_t, int64_t lo, int64_t hi) { fn(lo, hi); });
 }
 
 // ---------------------------------------------------------------- wash (w . v)
@@ -244,7 +276,7 @@ void scatter_nodes(const Lattice &L, const double *g1, const double *g2, const d
 
 constexpr double kMirror[3] = {1.0, -1.0, 1.0};
 
-ffi::Error WashImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W, ffi::Buffer<ffi::F64> E,
+ffi::Error WashImpl(ffi::ThreadPool &pool, bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W, ffi::Buffer<ffi::F64> E,
                     ffi::Buffer<ffi::F64> d, ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl,
                     ffi::Buffer<ffi::S32> ia, ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il, double rc2,
                     int64_t sym, double *phi, double *psi, double *rx, double *rw, double *gd, double *me) {
@@ -253,7 +285,7 @@ ffi::Error WashImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W,
   if (s.element_count() != Fs || sl.element_count() != Fl || W.dimensions()[0] != C)
     return ffi::Error(ffi::ErrorCode::kInvalidArgument, "jaxwing lattice wash: inconsistent shapes");
   const double *x = X.typed_data(), *w = W.typed_data(), *ps = s.typed_data(), *psl = sl.typed_data();
-  parallel_rows(C, Fs + Fl, [&](int64_t lo, int64_t hi) {
+  parallel_rows(pool, C, Fs + Fl, [&](int64_t lo, int64_t hi) {
     std::vector<double> g1, g2, gl;
     if (coef) { g1.resize(3 * Fs); g2.resize(3 * Fs); gl.resize(3 * Fl); }
     for (int64_t i = lo; i < hi; i++) {
@@ -293,24 +325,149 @@ ffi::Error WashImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W,
   return ffi::Error::Success();
 }
 
-ffi::Error WashValue(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W, ffi::Buffer<ffi::F64> E,
+ffi::Error WashValue(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W, ffi::Buffer<ffi::F64> E,
                      ffi::Buffer<ffi::F64> d, ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl,
                      ffi::Buffer<ffi::S32> ia, ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il, ffi::Buffer<ffi::F64> rc2b,
                      int64_t sym, ffi::ResultBuffer<ffi::F64> phi, ffi::ResultBuffer<ffi::F64> psi) {
-  return WashImpl(false, X, W, E, d, s, sl, ia, ib, il, rc2b.typed_data()[0], sym, phi->typed_data(), psi->typed_data(), nullptr,
+  return WashImpl(pool, false, X, W, E, d, s, sl, ia, ib, il, rc2b.typed_data()[0], sym, phi->typed_data(), psi->typed_data(), nullptr,
                   nullptr, nullptr, nullptr);
 }
 
-ffi::Error WashCoef(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W, ffi::Buffer<ffi::F64> E,
+ffi::Error WashCoef(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W, ffi::Buffer<ffi::F64> E,
                     ffi::Buffer<ffi::F64> d, ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl,
                     ffi::Buffer<ffi::S32> ia, ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il, ffi::Buffer<ffi::F64> rc2b,
                     int64_t sym, ffi::ResultBuffer<ffi::F64> phi, ffi::ResultBuffer<ffi::F64> psi,
                     ffi::ResultBuffer<ffi::F64> rx, ffi::ResultBuffer<ffi::F64> rw, ffi::ResultBuffer<ffi::F64> gd,
                     ffi::ResultBuffer<ffi::F64> me) {
-  return WashImpl(true, X, W, E, d, s, sl, ia, ib, il, rc2b.typed_data()[0], sym, phi->typed_data(), psi->typed_data(),
+  return WashImpl(pool, true, X, W, E, d, s, sl, ia, ib, il, rc2b.typed_data()[0], sym, phi->typed_data(), psi->typed_data(),
                   rx->typed_data(), rw->typed_data(), gd->typed_data(), me->typed_data());
 }
 
+
+// ---------------------------------------------------------------- reverse mode (VJP)
+
+// The reverse pass of sum_i lam_i w_i . v(p_i) (v: the filaments with strengths s, sl;
+// pair (i, own_i) skipped) for one point: adds lam w . v_f (unit strength) to gs (Fs)
+// and gsl (Fl), the lam-weighted derivatives w.r.t. the filament ends to G1, G2 (d/dr1,
+// d/dr2, 3 x Fs) and GL (3 x Fl), and returns d/dp, d/dw, d/dd in sums[9]. The same
+// pair terms as `wash_point` with coef, accumulated instead of stored: nothing of the
+// size points x filaments is written.
+void vjp_point(const Lattice &L, const double *p, const double *w, double lam, int64_t own, double rc2,
+               const double *s, const double *sl, double *gs, double *gsl, double *G1, double *G2, double *GL,
+               double *sums) {
+  const double px = p[0], py = p[1], pz = p[2], wx = w[0], wy = w[1], wz = w[2];
+  const int64_t Fs = L.Fs, Fl = L.Fl;
+  const double *ax = L.ax.data(), *ay = L.ay.data(), *az = L.az.data();
+  const double *bx = L.bx.data(), *by = L.by.data(), *bz = L.bz.data();
+  double sp0 = 0, sp1 = 0, sp2 = 0, sw0 = 0, sw1 = 0, sw2 = 0, sd0 = 0, sd1 = 0, sd2 = 0;
+#pragma omp simd reduction(+ : sp0, sp1, sp2, sw0, sw1, sw2)
+  for (int64_t f = 0; f < Fs; f++) {
+    double r1x = px - ax[f], r1y = py - ay[f], r1z = pz - az[f];
+    double r2x = px - bx[f], r2y = py - by[f], r2z = pz - bz[f];
+    double G1x, G1y, G1z, G2x, G2y, G2z;
+    double Q = seg_coeff_grad(r1x, r1y, r1z, r2x, r2y, r2z, rc2, G1x, G1y, G1z, G2x, G2y, G2z);
+    double cx = r1y * r2z - r1z * r2y, cy = r1z * r2x - r1x * r2z, cz = r1x * r2y - r1y * r2x;
+    double trip = wx * cx + wy * cy + wz * cz;
+    double lf = (f == own) ? 0.0 : lam;
+    gs[f] += lf * trip * Q;
+    double sf = s[f] * lf, ts = trip * sf, qs = Q * sf;
+    double g1x = ts * G1x + qs * (r2y * wz - r2z * wy);
+    double g1y = ts * G1y + qs * (r2z * wx - r2x * wz);
+    double g1z = ts * G1z + qs * (r2x * wy - r2y * wx);
+    double g2x = ts * G2x + qs * (wy * r1z - wz * r1y);
+    double g2y = ts * G2y + qs * (wz * r1x - wx * r1z);
+    double g2z = ts * G2z + qs * (wx * r1y - wy * r1x);
+    sp0 += g1x + g2x; sp1 += g1y + g2y; sp2 += g1z + g2z;
+    sw0 += qs * cx; sw1 += qs * cy; sw2 += qs * cz;
+    G1[f] += g1x; G1[Fs + f] += g1y; G1[2 * Fs + f] += g1z;
+    G2[f] += g2x; G2[Fs + f] += g2y; G2[2 * Fs + f] += g2z;
+  }
+  const double dx = L.dx, dy = L.dy, dz = L.dz;
+  const double *lx = L.lx.data(), *ly = L.ly.data(), *lz = L.lz.data();
+#pragma omp simd reduction(+ : sp0, sp1, sp2, sw0, sw1, sw2, sd0, sd1, sd2)
+  for (int64_t f = 0; f < Fl; f++) {
+    double rx = px - lx[f], ry = py - ly[f], rz = pz - lz[f];
+    double Trx, Try, Trz, Tdx, Tdy, Tdz;
+    double T = leg_coeff_grad(rx, ry, rz, dx, dy, dz, rc2, Trx, Try, Trz, Tdx, Tdy, Tdz);
+    double cx = dy * rz - dz * ry, cy = dz * rx - dx * rz, cz = dx * ry - dy * rx;
+    double trip = wx * cx + wy * cy + wz * cz;
+    gsl[f] += lam * trip * T;
+    double sf = sl[f] * lam, ts = trip * sf, qs = T * sf;
+    double grx = ts * Trx + qs * (wy * dz - wz * dy);
+    double gry = ts * Try + qs * (wz * dx - wx * dz);
+    double grz = ts * Trz + qs * (wx * dy - wy * dx);
+    sp0 += grx; sp1 += gry; sp2 += grz;
+    sw0 += qs * cx; sw1 += qs * cy; sw2 += qs * cz;
+    sd0 += ts * Tdx + qs * (ry * wz - rz * wy);
+    sd1 += ts * Tdy + qs * (rz * wx - rx * wz);
+    sd2 += ts * Tdz + qs * (rx * wy - ry * wx);
+    GL[f] += grx; GL[Fl + f] += gry; GL[2 * Fl + f] += grz;
+  }
+  sums[0] = sp0; sums[1] = sp1; sums[2] = sp2;
+  sums[3] = sw0; sums[4] = sw1; sums[5] = sw2;
+  sums[6] = sd0; sums[7] = sd1; sums[8] = sd2;
+}
+
+// Cotangents of sum_i lam_i w_i . v(X_i) (mirror image added with sym, pair (i, own_i)
+// skipped): gX, gW (C,3), gE (K,3), gd (3), gs (Fs), gsl (Fl). The reverse mode of the
+// wash (w: the normals, lam: the output cotangent) and of the velocity (w: the
+// velocity's cotangent, lam = 1). Per-thread accumulators, summed at the end.
+ffi::Error Vjp(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> W, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
+               ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl, ffi::Buffer<ffi::S32> ia, ffi::Buffer<ffi::S32> ib,
+               ffi::Buffer<ffi::S32> il, ffi::Buffer<ffi::S32> own, ffi::Buffer<ffi::F64> rc2b,
+               ffi::Buffer<ffi::F64> lamb, int64_t sym, ffi::ResultBuffer<ffi::F64> gXb,
+               ffi::ResultBuffer<ffi::F64> gWb, ffi::ResultBuffer<ffi::F64> gEb, ffi::ResultBuffer<ffi::F64> gdb,
+               ffi::ResultBuffer<ffi::F64> gsb, ffi::ResultBuffer<ffi::F64> gslb) {
+  Lattice L = gather(E, d, ia, ib, il);
+  const int64_t C = X.dimensions()[0], Fs = L.Fs, Fl = L.Fl, K = L.K;
+  if (s.element_count() != Fs || sl.element_count() != Fl || W.dimensions()[0] != C || own.element_count() != C ||
+      lamb.element_count() != C)
+    return ffi::Error(ffi::ErrorCode::kInvalidArgument, "jaxwing lattice vjp: inconsistent shapes");
+  const double *x = X.typed_data(), *w = W.typed_data(), *ps = s.typed_data(), *psl = sl.typed_data();
+  const double *lam = lamb.typed_data(), rc2 = rc2b.typed_data()[0];
+  const int32_t *po = own.typed_data();
+  double *gX = gXb->typed_data(), *gW = gWb->typed_data();
+  const int64_t n = row_threads(C, Fs + Fl);
+  const int64_t stride = 6 * Fs + 3 * Fl + Fs + Fl + 3;  // G1, G2, GL, gs, gsl, gd
+  std::vector<double> acc(n * stride, 0.0);
+  parallel_blocks(pool, C, n, [&](int64_t t, int64_t lo, int64_t hi) {
+    double *G1 = acc.data() + t * stride, *G2 = G1 + 3 * Fs, *GL = G2 + 3 * Fs, *gs = GL + 3 * Fl, *gsl = gs + Fs,
+           *gd = gsl + Fl;
+    for (int64_t i = lo; i < hi; i++) {
+      double ax[3] = {0, 0, 0}, aw[3] = {0, 0, 0};
+      for (int m = 0; m < (sym ? 2 : 1); m++) {
+        double p[3], ww[3], sums[9];
+        for (int k = 0; k < 3; k++) {
+          double r = m ? kMirror[k] : 1.0;
+          p[k] = r * x[3 * i + k];
+          ww[k] = r * w[3 * i + k];
+        }
+        vjp_point(L, p, ww, lam[i], m ? -1 : po[i], rc2, ps, psl, gs, gsl, G1, G2, GL, sums);
+        for (int k = 0; k < 3; k++) {
+          double r = m ? kMirror[k] : 1.0;
+          ax[k] += r * sums[k];
+          aw[k] += r * sums[3 + k];
+          gd[k] += sums[6 + k];
+        }
+      }
+      for (int k = 0; k < 3; k++) { gX[3 * i + k] = ax[k]; gW[3 * i + k] = aw[k]; }
+    }
+  });
+  double *gE = gEb->typed_data(), *gdo = gdb->typed_data(), *gso = gsb->typed_data(), *gslo = gslb->typed_data();
+  std::fill(gE, gE + 3 * K, 0.0);
+  std::fill(gdo, gdo + 3, 0.0);
+  std::fill(gso, gso + Fs, 0.0);
+  std::fill(gslo, gslo + Fl, 0.0);
+  for (int64_t t = 0; t < n; t++) {
+    const double *G1 = acc.data() + t * stride, *G2 = G1 + 3 * Fs, *GL = G2 + 3 * Fs, *gs = GL + 3 * Fl,
+                 *gsl = gs + Fs, *gd = gsl + Fl;
+    scatter_nodes(L, G1, G2, GL, gE);  // the ends move with their nodes: d/da = -d/dr1
+    for (int64_t f = 0; f < Fs; f++) gso[f] += gs[f];
+    for (int64_t f = 0; f < Fl; f++) gslo[f] += gsl[f];
+    for (int k = 0; k < 3; k++) gdo[k] += gd[k];
+  }
+  return ffi::Error::Success();
+}
 
 // ------------------------------------------------------------ velocity (3 components)
 
@@ -447,7 +604,7 @@ void velocity_fields_point(const Lattice &L, const double *p, int64_t own, doubl
   }
 }
 
-ffi::Error VelocityFields(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
+ffi::Error VelocityFields(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
                           ffi::Buffer<ffi::S32> ia, ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il,
                           ffi::Buffer<ffi::S32> own, ffi::Buffer<ffi::F64> rc2b, int64_t sym,
                           ffi::ResultBuffer<ffi::F64> Vb, ffi::ResultBuffer<ffi::F64> Vlb) {
@@ -459,7 +616,7 @@ ffi::Error VelocityFields(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi:
   const int32_t *po = own.typed_data();
   double *V = Vb->typed_data(), *Vl = Vlb->typed_data();
   const int64_t CF = C * Fs, CFl = C * Fl;
-  parallel_rows(C, Fs + Fl, [&](int64_t lo, int64_t hi) {
+  parallel_rows(pool, C, Fs + Fl, [&](int64_t lo, int64_t hi) {
     for (int64_t i = lo; i < hi; i++) {
       double *vi = V + i * Fs, *vli = Vl + i * Fl;
       for (int k = 0; k < 3; k++) {
@@ -476,7 +633,7 @@ ffi::Error VelocityFields(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi:
   return ffi::Error::Success();
 }
 
-ffi::Error VelocityImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
+ffi::Error VelocityImpl(ffi::ThreadPool &pool, bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
                         ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl, ffi::Buffer<ffi::S32> ia,
                         ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il, ffi::Buffer<ffi::S32> own, double rc2,
                         int64_t sym, double *val, double *V, double *Vl, double *jx, double *jd, double *me) {
@@ -487,7 +644,7 @@ ffi::Error VelocityImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64
   const double *x = X.typed_data(), *ps = s.typed_data(), *psl = sl.typed_data();
   const int32_t *po = own.typed_data();
   const int64_t CF = C * Fs, CFl = C * Fl;
-  parallel_rows(C, coef ? 4 * (Fs + Fl) : Fs + Fl, [&](int64_t lo, int64_t hi) {
+  parallel_rows(pool, C, coef ? 4 * (Fs + Fl) : Fs + Fl, [&](int64_t lo, int64_t hi) {
     std::vector<double> j1, j2, jl, acc;
     if (coef) { j1.resize(9 * Fs); j2.resize(9 * Fs); jl.resize(9 * Fl); acc.resize(9 * K); }
     for (int64_t i = lo; i < hi; i++) {
@@ -545,28 +702,29 @@ ffi::Error VelocityImpl(bool coef, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64
   return ffi::Error::Success();
 }
 
-ffi::Error VelocityValue(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
+ffi::Error VelocityValue(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
                          ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl, ffi::Buffer<ffi::S32> ia,
                          ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il, ffi::Buffer<ffi::S32> own, ffi::Buffer<ffi::F64> rc2b,
                          int64_t sym, ffi::ResultBuffer<ffi::F64> val) {
-  return VelocityImpl(false, X, E, d, s, sl, ia, ib, il, own, rc2b.typed_data()[0], sym, val->typed_data(), nullptr, nullptr,
+  return VelocityImpl(pool, false, X, E, d, s, sl, ia, ib, il, own, rc2b.typed_data()[0], sym, val->typed_data(), nullptr, nullptr,
                       nullptr, nullptr, nullptr);
 }
 
-ffi::Error VelocityCoef(ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
+ffi::Error VelocityCoef(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> X, ffi::Buffer<ffi::F64> E, ffi::Buffer<ffi::F64> d,
                         ffi::Buffer<ffi::F64> s, ffi::Buffer<ffi::F64> sl, ffi::Buffer<ffi::S32> ia,
                         ffi::Buffer<ffi::S32> ib, ffi::Buffer<ffi::S32> il, ffi::Buffer<ffi::S32> own, ffi::Buffer<ffi::F64> rc2b,
                         int64_t sym, ffi::ResultBuffer<ffi::F64> val, ffi::ResultBuffer<ffi::F64> V,
                         ffi::ResultBuffer<ffi::F64> Vl, ffi::ResultBuffer<ffi::F64> jx, ffi::ResultBuffer<ffi::F64> jd,
                         ffi::ResultBuffer<ffi::F64> me) {
-  return VelocityImpl(true, X, E, d, s, sl, ia, ib, il, own, rc2b.typed_data()[0], sym, val->typed_data(), V->typed_data(),
+  return VelocityImpl(pool, true, X, E, d, s, sl, ia, ib, il, own, rc2b.typed_data()[0], sym, val->typed_data(), V->typed_data(),
                       Vl->typed_data(), jx->typed_data(), jd->typed_data(), me->typed_data());
 }
 
 }  // namespace
 
 #define JW_WASH_ARGS                                                                                    \
-  ffi::Ffi::Bind()                                                                                      \
+  ffi::Ffi::Bind()                                                                                  \
+      .Ctx<ffi::ThreadPool>()                                                                       \
       .Arg<ffi::Buffer<ffi::F64>>()                                                                     \
       .Arg<ffi::Buffer<ffi::F64>>()                                                                     \
       .Arg<ffi::Buffer<ffi::F64>>()                                                                     \
@@ -590,7 +748,8 @@ XLA_FFI_DEFINE_HANDLER_SYMBOL(JwWashCoef, WashCoef,
                                   .Ret<ffi::Buffer<ffi::F64>>());
 
 #define JW_VELOCITY_ARGS                                                                                \
-  ffi::Ffi::Bind()                                                                                      \
+  ffi::Ffi::Bind()                                                                                  \
+      .Ctx<ffi::ThreadPool>()                                                                       \
       .Arg<ffi::Buffer<ffi::F64>>()                                                                     \
       .Arg<ffi::Buffer<ffi::F64>>()                                                                     \
       .Arg<ffi::Buffer<ffi::F64>>()                                                                     \
@@ -612,7 +771,7 @@ XLA_FFI_DEFINE_HANDLER_SYMBOL(JwVelocityCoef, VelocityCoef,
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>());
 XLA_FFI_DEFINE_HANDLER_SYMBOL(JwVelocityFields, VelocityFields,
-                              ffi::Ffi::Bind()
+                              ffi::Ffi::Bind().Ctx<ffi::ThreadPool>()
                                   .Arg<ffi::Buffer<ffi::F64>>()
                                   .Arg<ffi::Buffer<ffi::F64>>()
                                   .Arg<ffi::Buffer<ffi::F64>>()
@@ -622,5 +781,26 @@ XLA_FFI_DEFINE_HANDLER_SYMBOL(JwVelocityFields, VelocityFields,
                                   .Arg<ffi::Buffer<ffi::S32>>()
                                   .Arg<ffi::Buffer<ffi::F64>>()
                                   .Attr<int64_t>("sym")
+                                  .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>());
+XLA_FFI_DEFINE_HANDLER_SYMBOL(JwVjp, Vjp,
+                              ffi::Ffi::Bind().Ctx<ffi::ThreadPool>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Arg<ffi::Buffer<ffi::F64>>()
+                                  .Attr<int64_t>("sym")
+                                  .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>()
+                                  .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>());
