@@ -434,7 +434,7 @@ class Linearisation(eqx.Module):
         collocation_velocity: (N, 3) w_0, m/s (physical components, compressible).
         midpoint_velocity: (N, 3) the induced velocity of Gamma_0 at the bound midpoints
             (each skipping its own segment), m/s; zeros with `near_field_induced=False`.
-        lu, pivots: `jax.scipy.linalg.lu_factor` of A_0.
+        lu, pivots: `lu_factor(A_0)` (solve with `vlm.lu_solve`).
         residual: relative residual of the reference solve.
         mach, core_radius, shapes, symmetric, wake: as in `Influence`.
     """
@@ -810,7 +810,7 @@ def _native_gamma(method: VortexLattice, fr: _Frame, coll, normals, rhs):
     Xs, Ws, d, core = coll * fr.stretch, normals * fr.stretch, fr.wake_dir_stretched, method.core_radius
     lattices = _surface_lattices(fr)
     A = _native_matrix(method, fr, coll, normals)
-    lu_piv = jax.scipy.linalg.lu_factor(A)
+    lu_piv = lu_factor(A)
 
     def matvec(g):
         out = 0.0
@@ -821,8 +821,8 @@ def _native_gamma(method: VortexLattice, fr: _Frame, coll, normals, rhs):
 
     gamma = jax.lax.custom_linear_solve(
         matvec, rhs,
-        solve=lambda _, b: jax.scipy.linalg.lu_solve(lu_piv, b),
-        transpose_solve=lambda _, b: jax.scipy.linalg.lu_solve(lu_piv, b, trans=1))
+        solve=lambda _, b: lu_solve(lu_piv, b),
+        transpose_solve=lambda _, b: lu_solve(lu_piv, b, trans=True))
     return gamma, A
 
 
@@ -1015,21 +1015,36 @@ def _times(V, gamma):
     return (V.reshape(k * m, n) @ gamma).reshape(k, m).T  # one matrix-vector product
 
 
+
+def lu_factor(A: Float[Array, "N N"]):
+    """LU factors (lu, pivots) of the influence matrix A, as LAPACK's factors of A^T.
+
+    Why A^T: LAPACK takes column-major matrices, and A is assembled row-major (one row
+    per collocation point); A^T's column-major layout is A's row-major one, so XLA passes
+    it without the transposing copy it makes for A (10 ms of a 1000-panel solve's ~50).
+    Solve with `lu_solve`, which knows."""
+    return jax.scipy.linalg.lu_factor(A.T)
+
+
+def lu_solve(factors, b, trans: bool = False):
+    """x (N,) or (N, k) with A x = b (A^T x = b with `trans`), from `lu_factor(A)`."""
+    return jax.scipy.linalg.lu_solve(factors, b, trans=0 if trans else 1)
+
 def _frozen_gamma(V_c, normals, rhs):
     """Solve (V_c . n) gamma = rhs with one LU factorisation. As in `jnp.linalg.solve`
     (a `lax.custom_linear_solve` on stop-gradient LU factors), but the matrix-vector
     product is n_i . (sum_j V_ij gamma_j), so a tangent of the normals costs O(N)
     (dn_i . (V gamma)_i) instead of forming an N x N tangent matrix."""
     A = jnp.einsum("kij,ik->ij", V_c, normals)
-    lu_piv = jax.scipy.linalg.lu_factor(jax.lax.stop_gradient(A))
+    lu_piv = lu_factor(jax.lax.stop_gradient(A))
 
     def matvec(x):
         return jnp.sum(normals * _times(V_c, x), axis=-1)
 
     gamma = jax.lax.custom_linear_solve(
         matvec, rhs,
-        solve=lambda _, b: jax.scipy.linalg.lu_solve(lu_piv, b),
-        transpose_solve=lambda _, b: jax.scipy.linalg.lu_solve(lu_piv, b, trans=1))
+        solve=lambda _, b: lu_solve(lu_piv, b),
+        transpose_solve=lambda _, b: lu_solve(lu_piv, b, trans=True))
     return gamma, jax.lax.stop_gradient(A)
 
 
@@ -1073,15 +1088,15 @@ def _linearisation(method: VortexLattice, meshes, flight: FlightState, reference
     rhs = -jnp.sum(_onset(flight, reference, fr.v_inf, coll) * normals, axis=-1)
     if _native_kernels(method, fr, coll.shape[0]):
         A = _native_matrix(method, fr, coll, normals)
-        lu, piv = jax.scipy.linalg.lu_factor(A)
-        gamma = jax.scipy.linalg.lu_solve((lu, piv), rhs)
+        lu, piv = lu_factor(A)
+        gamma = lu_solve((lu, piv), rhs)
         w = _native_velocity(method, fr, coll, gamma, skip_own=False)
         v = _native_velocity(method, fr, mid, gamma) if method.near_field_induced else jnp.zeros_like(mid)
     else:
         infl = _influence(method, meshes, flight)
         A = jnp.einsum("kij,ik->ij", infl.collocation_velocity, normals)
-        lu, piv = jax.scipy.linalg.lu_factor(A)
-        gamma = jax.scipy.linalg.lu_solve((lu, piv), rhs)
+        lu, piv = lu_factor(A)
+        gamma = lu_solve((lu, piv), rhs)
         w = _times(infl.collocation_velocity, gamma)
         v = _times(infl.midpoint_velocity, gamma) if method.near_field_induced else jnp.zeros_like(mid)
     residual = jnp.max(jnp.abs(A @ gamma - rhs)) / jnp.maximum(jnp.max(jnp.abs(rhs)), 1e-300)
@@ -1109,7 +1124,7 @@ def _check_linearisation(method: VortexLattice, lin: Linearisation, meshes, flig
 @eqx.filter_jit
 def _solve_linearised(method: VortexLattice, meshes, flight: FlightState, reference: Reference,
                       lin: Linearisation) -> VLMSolution:
-    gamma = lin.circulation + jax.scipy.linalg.lu_solve(
+    gamma = lin.circulation + lu_solve(
         (lin.lu, lin.pivots), linearised_wash_residual(method, meshes, flight, reference, lin))
     return linearised_solution(method, meshes, flight, reference, lin, gamma)
 

@@ -104,6 +104,7 @@ from jaxwing.aerodynamics.vlm import (
     linearisation,
     linearised_solution,
     linearised_wash_residual,
+    lu_solve,
     uses_native_kernels,
 )
 from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, deform_stations, nodal_loads, station_loads, station_states
@@ -386,7 +387,7 @@ def _coloured_external(x, params, static):
 
     sig0 = stations(qn)
     lu = (lin.lu, lin.pivots)
-    gamma0 = lin.circulation + jax.scipy.linalg.lu_solve(lu, wash(sig0))
+    gamma0 = lin.circulation + lu_solve(lu, wash(sig0))
 
     # static pattern: per sigma entry its surface, station and component; per panel its
     # surface and strip (panels row-major (chordwise, spanwise) within a surface)
@@ -407,7 +408,7 @@ def _coloured_external(x, params, static):
     Phi_sig = jnp.where(near, phi_sig.T[:, seed], 0.0)  # [r, c] = d Phi_r / d sigma_c
     Rho_sig = jnp.where(on_strip, rho_sig.T[:, seed], 0.0)  # (N, n_sigma)
     Phi_gam = jnp.where(on_strip.T, phi_gam[seed], 0.0)  # (n_sigma, N)
-    D = Phi_sig + Phi_gam @ jax.scipy.linalg.lu_solve(lu, Rho_sig)
+    D = Phi_sig + Phi_gam @ lu_solve(lu, Rho_sig)
     I = jax.jacfwd(lambda v: stations(v.reshape(qn.shape)))(qn.reshape(-1))  # (n_sigma, 6 n_nodes), constant
     K_aero = I.T @ D @ I
     f_aero0, _ = aero_nodal_loads(model, aero, fl, qn, lin)
