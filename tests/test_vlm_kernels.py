@@ -77,3 +77,23 @@ def test_trailing_legs_are_the_reversed_running_sum_in_value_tangent_and_cotange
     # the transpose of the reversed running sum is the forward running sum
     np.testing.assert_allclose(ce, np.cumsum(np.asarray(ct), 1), rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(cw, np.asarray(ct).sum(1), rtol=1e-13, atol=1e-13)
+
+
+def test_lu_factor_solves_the_system_and_its_transpose():
+    """vlm.lu_factor factors A^T (A's row-major layout, no transposing copy) with the
+    row permutation from one native pass where available; vlm.lu_solve then solves
+    A x = b and A^T x = b, for vectors and matrices, batched, to rounding (1e-12); the
+    permutation is jax.lax.linalg.lu's."""
+    from jaxwing.aerodynamics import vlm
+
+    rng = np.random.default_rng(0)
+    A = jnp.asarray(rng.normal(size=(40, 40)))
+    b, B = jnp.asarray(rng.normal(size=40)), jnp.asarray(rng.normal(size=(40, 3)))
+    f = jax.jit(vlm.lu_factor)(A)
+    np.testing.assert_array_equal(f[1], jax.lax.linalg.lu(A.T)[2])
+    for rhs in (b, B):
+        np.testing.assert_allclose(A @ vlm.lu_solve(f, rhs), rhs, atol=1e-12)
+        np.testing.assert_allclose(A.T @ vlm.lu_solve(f, rhs, trans=True), rhs, atol=1e-12)
+    As = jnp.stack([A, A + 3 * jnp.eye(40)])
+    x = jax.jit(jax.vmap(lambda M: vlm.lu_solve(vlm.lu_factor(M), b)))(As)
+    np.testing.assert_allclose(jnp.einsum("kij,kj->ki", As, x), jnp.stack([b, b]), atol=1e-12)

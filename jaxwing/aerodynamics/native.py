@@ -61,7 +61,8 @@ AUTO_MAX_BYTES = 4 * 2**30
 
 _TARGETS = {"jaxwing_lattice_wash_value": "JwWashValue", "jaxwing_lattice_wash_coef": "JwWashCoef",
             "jaxwing_lattice_velocity_value": "JwVelocityValue", "jaxwing_lattice_velocity_coef": "JwVelocityCoef",
-            "jaxwing_lattice_velocity_fields": "JwVelocityFields", "jaxwing_lattice_vjp": "JwVjp"}
+            "jaxwing_lattice_velocity_fields": "JwVelocityFields", "jaxwing_lattice_vjp": "JwVjp",
+            "jaxwing_pivots_to_permutation": "JwPivotsToPermutation"}
 
 
 def _cpu_flags() -> list[str]:
@@ -394,6 +395,14 @@ def lattice_velocity(X, E, d, s, sl, idx, own, core_radius, sym: bool):
     -1: none; static numpy (C,)). Differentiable (first order) w.r.t. X, E, d, s, sl."""
     return _velocity(X, E, d, s, sl, jnp.asarray(core_radius, X.dtype) ** 2, _Static(idx), _Static((own,)),
                      int(sym))
+
+
+def pivots_to_permutation(pivots):
+    """The row permutation (N,) int32 of LAPACK pivots (N,) int32 (0-based), as
+    `jax.lax.linalg.lu_pivots_to_permutation(pivots, N)` (an XLA loop of N iterations,
+    ~9 us each on a CPU) in one native pass. No derivative (integers)."""
+    return jax.ffi.ffi_call("jaxwing_pivots_to_permutation", jax.ShapeDtypeStruct(pivots.shape, jnp.int32),
+                            vmap_method="sequential")(pivots.astype(jnp.int32))
 
 
 def _indices(idx):

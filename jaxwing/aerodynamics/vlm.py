@@ -434,7 +434,7 @@ class Linearisation(eqx.Module):
         collocation_velocity: (N, 3) w_0, m/s (physical components, compressible).
         midpoint_velocity: (N, 3) the induced velocity of Gamma_0 at the bound midpoints
             (each skipping its own segment), m/s; zeros with `near_field_induced=False`.
-        lu, pivots: `lu_factor(A_0)` (solve with `vlm.lu_solve`).
+        lu, permutation: `lu_factor(A_0)` (solve with `vlm.lu_solve`).
         residual: relative residual of the reference solve.
         mach, core_radius, shapes, symmetric, wake: as in `Influence`.
     """
@@ -443,7 +443,7 @@ class Linearisation(eqx.Module):
     collocation_velocity: Float[Array, "N 3"]
     midpoint_velocity: Float[Array, "N 3"]
     lu: Float[Array, "N N"]
-    pivots: Int[Array, " N"]
+    permutation: Int[Array, " N"]
     residual: Float[Array, ""]
     mach: Float[Array, ""]
     core_radius: Float[Array, ""]
@@ -1017,18 +1017,35 @@ def _times(V, gamma):
 
 
 def lu_factor(A: Float[Array, "N N"]):
-    """LU factors (lu, pivots) of the influence matrix A, as LAPACK's factors of A^T.
+    """LU factors (lu, permutation) of the influence matrix A, as those of A^T.
 
     Why A^T: LAPACK takes column-major matrices, and A is assembled row-major (one row
     per collocation point); A^T's column-major layout is A's row-major one, so XLA passes
     it without the transposing copy it makes for A (10 ms of a 1000-panel solve's ~50).
-    Solve with `lu_solve`, which knows."""
-    return jax.scipy.linalg.lu_factor(A.T)
+    The row permutation of the pivots comes from one native pass where the native
+    kernels are available (`jax.scipy.linalg.lu_solve` rebuilds it per solve with an XLA
+    loop of N iterations, 9 ms at N = 1000). Solve with `lu_solve`, which knows."""
+    lu, pivots, permutation = jax.lax.linalg.lu(A.T)
+    if native.available():
+        permutation = native.pivots_to_permutation(pivots)
+    return lu, permutation
 
 
 def lu_solve(factors, b, trans: bool = False):
-    """x (N,) or (N, k) with A x = b (A^T x = b with `trans`), from `lu_factor(A)`."""
-    return jax.scipy.linalg.lu_solve(factors, b, trans=0 if trans else 1)
+    """x (N,) or (N, k) with A x = b (A^T x = b with `trans`), from `lu_factor(A)`.
+
+    With M = A^T factored as M[p] = L U: A x = M^T x = b is U^T L^T (P x) = b, and
+    A^T x = M x = b is L U x = b[p]."""
+    lu, perm = factors
+    tri = jax.lax.linalg.triangular_solve
+    B = b[:, None] if b.ndim == 1 else b
+    if trans:
+        x = tri(lu, tri(lu, B[perm], left_side=True, lower=True, unit_diagonal=True), left_side=True, lower=False)
+    else:
+        z = tri(lu, tri(lu, B, left_side=True, lower=False, transpose_a=True), left_side=True, lower=True,
+                unit_diagonal=True, transpose_a=True)
+        x = jnp.zeros_like(z).at[perm].set(z)
+    return x[:, 0] if b.ndim == 1 else x
 
 def _frozen_gamma(V_c, normals, rhs):
     """Solve (V_c . n) gamma = rhs with one LU factorisation. As in `jnp.linalg.solve`
@@ -1088,19 +1105,19 @@ def _linearisation(method: VortexLattice, meshes, flight: FlightState, reference
     rhs = -jnp.sum(_onset(flight, reference, fr.v_inf, coll) * normals, axis=-1)
     if _native_kernels(method, fr, coll.shape[0]):
         A = _native_matrix(method, fr, coll, normals)
-        lu, piv = lu_factor(A)
-        gamma = lu_solve((lu, piv), rhs)
+        lu, perm = lu_factor(A)
+        gamma = lu_solve((lu, perm), rhs)
         w = _native_velocity(method, fr, coll, gamma, skip_own=False)
         v = _native_velocity(method, fr, mid, gamma) if method.near_field_induced else jnp.zeros_like(mid)
     else:
         infl = _influence(method, meshes, flight)
         A = jnp.einsum("kij,ik->ij", infl.collocation_velocity, normals)
-        lu, piv = lu_factor(A)
-        gamma = lu_solve((lu, piv), rhs)
+        lu, perm = lu_factor(A)
+        gamma = lu_solve((lu, perm), rhs)
         w = _times(infl.collocation_velocity, gamma)
         v = _times(infl.midpoint_velocity, gamma) if method.near_field_induced else jnp.zeros_like(mid)
     residual = jnp.max(jnp.abs(A @ gamma - rhs)) / jnp.maximum(jnp.max(jnp.abs(rhs)), 1e-300)
-    return Linearisation(gamma, w, v, lu, piv, residual, jnp.asarray(flight.mach, float), method.core_radius,
+    return Linearisation(gamma, w, v, lu, perm, residual, jnp.asarray(flight.mach, float), method.core_radius,
                          tuple(m.shape for m in meshes), fr.symmetric, method.wake)
 
 
@@ -1125,7 +1142,7 @@ def _check_linearisation(method: VortexLattice, lin: Linearisation, meshes, flig
 def _solve_linearised(method: VortexLattice, meshes, flight: FlightState, reference: Reference,
                       lin: Linearisation) -> VLMSolution:
     gamma = lin.circulation + lu_solve(
-        (lin.lu, lin.pivots), linearised_wash_residual(method, meshes, flight, reference, lin))
+        (lin.lu, lin.permutation), linearised_wash_residual(method, meshes, flight, reference, lin))
     return linearised_solution(method, meshes, flight, reference, lin, gamma)
 
 

@@ -386,7 +386,7 @@ def _coloured_external(x, params, static):
                                         loads.strip_moments)])
 
     sig0 = stations(qn)
-    lu = (lin.lu, lin.pivots)
+    lu = (lin.lu, lin.permutation)
     gamma0 = lin.circulation + lu_solve(lu, wash(sig0))
 
     # static pattern: per sigma entry its surface, station and component; per panel its

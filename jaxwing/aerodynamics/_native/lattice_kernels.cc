@@ -720,6 +720,21 @@ ffi::Error VelocityCoef(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> X, ffi::Buff
                       Vl->typed_data(), jx->typed_data(), jd->typed_data(), me->typed_data());
 }
 
+// The row permutation of LAPACK's pivots (0-based: row i was swapped with row piv[i],
+// in order): what jax.lax.linalg.lu_pivots_to_permutation computes, without the XLA
+// while loop of one iteration per row (9 ms at N = 1000 on two cores).
+ffi::Error PivotsToPermutation(ffi::Buffer<ffi::S32> piv, ffi::ResultBuffer<ffi::S32> permb) {
+  const int64_t N = piv.element_count();
+  const int32_t *p = piv.typed_data();
+  int32_t *perm = permb->typed_data();
+  for (int64_t i = 0; i < N; i++) perm[i] = static_cast<int32_t>(i);
+  for (int64_t i = 0; i < N; i++) {
+    if (p[i] < 0 || p[i] >= N) return ffi::Error(ffi::ErrorCode::kInvalidArgument, "jaxwing pivots: out of range");
+    std::swap(perm[i], perm[p[i]]);
+  }
+  return ffi::Error::Success();
+}
+
 }  // namespace
 
 #define JW_WASH_ARGS                                                                                    \
@@ -804,3 +819,5 @@ XLA_FFI_DEFINE_HANDLER_SYMBOL(JwVjp, Vjp,
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>()
                                   .Ret<ffi::Buffer<ffi::F64>>());
+XLA_FFI_DEFINE_HANDLER_SYMBOL(JwPivotsToPermutation, PivotsToPermutation,
+                              ffi::Ffi::Bind().Arg<ffi::Buffer<ffi::S32>>().Ret<ffi::Buffer<ffi::S32>>());
