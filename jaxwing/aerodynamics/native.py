@@ -224,6 +224,8 @@ def _wash_cotangent(primals, ct, idx, own, sym):
     """Reverse mode of the wash: the cotangents of (X, W, E, d, s, sl) for the output's ct (C,)."""
     X, W, E, d, s, sl, rc2 = primals
     return _vjp_call(X, W, E, d, s, sl, idx.a, np.full(X.shape[0], -1, np.int32), rc2, ct, sym)
+
+
 def lattice_wash(X, W, E, d, s, sl, idx, core_radius, sym: bool):
     """(C,): sum_f s_f w_i . v_f(X_i) + sum_l sl_l w_i . v_l(X_i), the wash at points X
     (C, 3) along W (C, 3) of the filaments of one lattice with strengths s (Fs,) and sl
