@@ -142,11 +142,12 @@ int64_t row_threads(int64_t C, int64_t work_per_row) {
 
 // Rows [0, C) in blocks, shared by the calling thread and n - 1 tasks on XLA's
 // intra-op thread pool: fn(slot, lo, hi), slot < n naming the worker (for per-worker
-// accumulators). Why XLA's pool and not threads of our own: its idle workers keep
-// spinning for a while, so a thread of ours found no free core and the kernels ran at
-// one core's speed inside a jitted solve. Blocks are claimed from an atomic counter, and
-// the caller only waits for blocks that someone has claimed: a task that starts late
-// finds no work and touches nothing (no deadlock when the pool is busy).
+// accumulators). Why XLA's pool and not threads of our own: inside a jitted solve a
+// thread of ours found no free core (one thread of ours was as fast as two there); on
+// the pool the kernels still run at ~1.1-1.3 cores' speed inside a program against 1.8
+// alone (docs/performance.md). Blocks are claimed from an atomic counter, and the
+// caller only waits for blocks that someone has claimed: a task that starts late finds
+// no work and touches nothing (no deadlock when the pool is busy).
 struct BlockState {
   std::atomic<int64_t> next{0}, done{0}, slot{0};
 };
