@@ -162,6 +162,10 @@ def test_mass_items_add_up(wing, design):
     # k_r rho S (1 m + (t_root + t_tip)/2), t the airfoil thicknesses 0.14 x 5 m, 0.10 x 1.7 m
     ribs = 0.5e-3 * 2800.0 * ac.surfaces[0].projected_area_m2 * (1.0 + (0.14 * 5.0 + 0.10 * 1.7) / 2)
     assert float(m.ribs_kg) == pytest.approx(ribs, rel=1e-12)
+    # the seed's text reads the bracket with the root and tip chords (--sizing seed)
+    from jaxwing.design.build import with_rib_chords
+    chords = 0.5e-3 * 2800.0 * ac.surfaces[0].projected_area_m2 * (1.0 + (5.0 + 1.7) / 2)
+    assert float(wing_mass(with_rib_chords(dm, ac), t).ribs_kg) == pytest.approx(chords, rel=1e-12)
     assert float(m.wingbox_kg) == pytest.approx(float(m.skins_kg + m.spars_kg + m.ribs_kg), rel=1e-14)
     assert float(m.secondary_kg / m.wing_kg) == pytest.approx(0.3, rel=1e-12)  # no fixed mass in the file
     # a fixed secondary mass (the seed's input, `secondary_structure_mass_kg`) is taken as given
@@ -388,3 +392,46 @@ def test_design_refuses_a_bad_mesh_and_sizing_mode():
             design_aircraft(ac, n_span=bad)
     with pytest.raises(JaxwingInputError, match="sizing.*'physics'.*rational"):
         design_aircraft(ac, sizing="physics")
+
+
+def test_sizing_derivatives_through_the_roll_unknowns_match_finite_differences(wing):
+    # The walls the roll cases ask for, as functions of the wall thicknesses (here one
+    # scale s of a tapered design) and the aileron deflection, differentiated through
+    # the equilibria with their roll unknowns (implicitly: the steady roll rate, the
+    # roll acceleration with the inertia of the structure that s also scales) against
+    # Richardson-extrapolated central differences of fresh solves.
+    import jax
+
+    from jaxwing.coupling.equilibrium import CoupledNewton
+    from jaxwing.design.response import case_response, required_thicknesses
+    from jaxwing.design.sizing import default_aero
+    from jaxwing.loads.cases import critical_load_cases
+
+    ac, _ = wing
+    full = build_design_model(ac, full_span=True)
+    nn = full.n_half_nodes
+    t0 = WingboxThicknesses.uniform(jnp.linspace(8e-3, 1e-3, nn), jnp.linspace(5e-3, 1e-3, nn))
+    solver = CoupledNewton(rtol=1e-11, check_divergence=False)
+    for case in critical_load_cases(ac, include=["roll"]):
+        assert case.kind in ("roll_steady", "roll_acceleration")
+
+        def walls(theta, case=case):
+            s, delta = theta
+            c = eqx.tree_at(lambda k: k.control_deflections_rad, case, case.control_deflections_rad * delta)
+            t = jax.tree.map(lambda a: s * a, unfold_half(full, t0))
+            r = case_response(full, c, t, default_aero(), solver)
+            need = required_thicknesses(full, r, SEED_K_E, 1e-6)
+            return jnp.stack([jnp.sum(need.upper_skin), jnp.sum(need.front_spar),
+                              r.solution.roll_rate + r.solution.roll_acceleration])
+
+        # one program for the values and the tangent (forward mode, implicit)
+        jvp = jax.jit(lambda th, e: jax.jvp(walls, (th,), (e,)))  # noqa: B023
+        theta0 = jnp.array([1.0, 1.0])
+        for j, h in enumerate((1e-3, 1e-3)):
+            e = jnp.zeros(2).at[j].set(1.0)
+            exact = np.asarray(jvp(theta0, e)[1])
+            f = lambda th: np.asarray(jvp(th, e)[0])  # noqa: E731,B023
+            fd = (4 * (f(theta0 + 0.5 * h * e) - f(theta0 - 0.5 * h * e)) / h
+                  - (f(theta0 + h * e) - f(theta0 - h * e)) / (2 * h)) / 3
+            assert np.all(np.isfinite(exact)) and abs(exact[2]) > 0
+            np.testing.assert_allclose(exact, fd, rtol=1e-6, atol=1e-9 * np.max(np.abs(fd)), err_msg=f"{case.name} {j}")

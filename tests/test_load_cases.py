@@ -344,3 +344,21 @@ def test_roll_acceleration_of_a_rigid_wing_balances_the_aileron_couple_exactly()
     # with fuselage and tail inertia I_rest the root reacts the share I_rest / I_total
     pdot_rest = roll_acceleration(rolling_moment, inertia, other_inertia_kg_m2=inertia)
     assert float(pdot_rest) == pytest.approx(0.5 * float(pdot), rel=1e-13)
+
+
+def test_roll_cases_need_an_aileron():
+    # the test wing without its aileron: every roll case is refused by name
+    import tomllib
+
+    from jaxwing.aircraft import parse_aircraft
+    from test_aircraft_files import BASE
+
+    d = tomllib.loads(BASE)
+    for s in d["surfaces"]:
+        s.pop("controls", None)
+    ac = parse_aircraft(d, "no_aileron.toml")
+    assert not ac.controls
+    for name in ("roll", "roll_steady", "roll_acceleration", "roll_root"):
+        with pytest.raises(JaxwingInputError, match=f"{name if name != 'roll' else 'roll_steady'}: the aircraft has no "
+                                                    "antisymmetric control"):
+            critical_load_cases(ac, 5.0, include=[name])

@@ -22,7 +22,7 @@ def sizing():
     ac = loads_aircraft(SMALL, "small.toml")
     dm = build_design_model(ac)
     sm = SizingMap(ac, dm, case_names=("pullup", "gust_up_vc"))
-    t, it, change, jac = sm.fixed_point(jnp.full((4, dm.n_elements), 0.01), rtol=1e-9)
+    t, it, change, jac = sm.fixed_point(jnp.full((4, dm.n_nodes), 0.01), rtol=1e-9)
     return sm, t, jac
 
 

@@ -108,8 +108,9 @@ class DesignModel(eqx.Module):
             seed's input, 3.2.2 and 4.2.1); 0 means `secondary_fraction` of the
             computed wing mass instead.
         rib_root_m, rib_tip_m: the root and tip lengths in the bracket of the rib
-            formula (seed eq. 16): the root and tip *chords*, m, as the seed's text
-            defines them (see `jaxwing.design.mass`).
+            formula (seed eq. 16, `jaxwing.design.mass`), m: the airfoil thicknesses
+            (Torenbeek's form, as EMWET uses it; the default) or the chords, as the
+            seed's text writes it (`--sizing seed`, `with_rib_chords`).
         fuselage_radius_m: half the fuselage width, m (NaN where the file gives none).
         rest_roll_inertia_kg_m2: the file's roll inertia of everything the wing model
             does not hold (fuselage, payload, tail), kg m^2, or NaN: estimated per
@@ -171,6 +172,14 @@ class DesignModel(eqx.Module):
         ((n_nodes,) arrays, m), linear along each element."""
         sec = tapered_section_stiffness(self.geometry, self.at_ends(t), self.material)
         return eqx.tree_at(lambda d: d.aero.structure.section, self, sec)
+
+
+def with_rib_chords(dm: DesignModel, aircraft) -> DesignModel:
+    """`dm` with the rib formula's bracket read as the seed's text writes eq. 16: the
+    root and tip chords of the designed surface instead of the airfoil thicknesses."""
+    parts = [s for s in aircraft.surfaces if s.symmetric][0].partitions
+    return eqx.tree_at(lambda d: (d.rib_root_m, d.rib_tip_m), dm,
+                       (jnp.asarray(parts[0].root_chord_m, float), jnp.asarray(parts[-1].tip_chord_m, float)))
 
 
 def design_material(aircraft) -> Material:
@@ -346,7 +355,7 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
         root_thickness_m=f(p0.root_chord_m * p0.root_thickness_ratio),
         tip_thickness_m=f(p1.tip_chord_m * p1.tip_thickness_ratio),
         secondary_mass_kg=f(float(sec_fixed)),
-        rib_root_m=f(float(p0.root_chord_m)), rib_tip_m=f(float(p1.tip_chord_m)),
+        rib_root_m=f(p0.root_chord_m * p0.root_thickness_ratio), rib_tip_m=f(p1.tip_chord_m * p1.tip_thickness_ratio),
         fuselage_radius_m=f(nan if fus is None or fus.width_m is None else 0.5 * fus.width_m),
         rest_roll_inertia_kg_m2=f(nan if fus is None or fus.roll_inertia_kg_m2 is None else fus.roll_inertia_kg_m2),
         mirror=1.0 if full_span else 2.0, names=tuple(pm_names))

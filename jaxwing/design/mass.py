@@ -7,26 +7,16 @@
                    model: the mass of the distribution the beam's stiffness carries
     ribs           eq. 16 after Torenbeek (1992, Delft report LR-693) as EMWET uses it
                    (Elham, La Rocca & van Tooren 2013, Aerosp. Sci. Technol. 29):
-                   W_rib = k_r rho S (1 m + (t_root + t_tip)/2), S the planform area
-                   (both sides), t_root and t_tip the maximum airfoil *thicknesses* at
-                   root and tip (`DesignModel.root_thickness_m`, `tip_thickness_m`;
-                   `jaxwing.structures.section.rib_mass`), Torenbeek's original form
-                   (a rib's area scales with chord x thickness, the rib count with
-                   span / pitch, so rib mass per planform area with thickness). The
-                   seed's text names the chords there: 7.2 t on the B747's 515 m^2
-                   (37 % of the seed's whole B747 wingbox), 820 kg on the A320 (264 kg
-                   with thicknesses). Which reading dAEDalus used is not settled (measured,
-                   8 elements, `benchmarks/validation_table.py`): with the pipeline's roll
-                   case (moment reacted at the root) the thickness reading is nearer the
-                   seed's Table 7 for all four aircraft (+17, +13, +33, +19 % against +28,
-                   +22, +62, +34 % with chords); with the roll moment reacted by the
-                   wing's roll inertia (`jaxwing.loads.cases.roll_acceleration_loads`,
-                   not yet in the pipeline) the chords are nearer for the Do-728, A320
-                   and Global Express (+3.9, -3.4, +8.0 % against -7.1, -13.1, -7.1 %; ribs
-                   swapped by hand),
-                   and the A320's pull-up and gust alone match the seed's Table 3 within
-                   2 % with chords (-10 % with thicknesses); the B747, whose pull-up is
-                   off either way, prefers thicknesses.
+                   W_rib = k_r rho S (1 m + (l_root + l_tip)/2), S the planform area
+                   (both sides), l_root and l_tip (`DesignModel.rib_root_m`,
+                   `rib_tip_m`; `jaxwing.structures.section.rib_mass`) the maximum
+                   airfoil thicknesses at root and tip in Torenbeek's form (a rib's
+                   area scales with chord x thickness, the rib count with span /
+                   pitch, so rib mass per planform area with thickness; the default),
+                   or the root and tip chords, as the seed's text writes eq. 16
+                   (`--sizing seed`; 820 kg instead of 264 kg on the A320, 7.2 t
+                   instead of 1.5 t on the B747-100; docs/validation.md compares both
+                   readings with the seed's Table 7)
     primary        skins + spars + ribs: the seed's "wingbox mass" (thesis 4.2.1:
                    wing 8811 kg = wingbox 6167 kg + secondary 2644 kg, so its wingbox
                    is everything but the secondary structure)
@@ -92,7 +82,7 @@ def wing_mass(dm, t: WingboxThicknesses) -> WingMass:
     """`WingMass` of the design model `dm` (a `jaxwing.design.build.DesignModel`) with
     nodal thicknesses `t` ((n_nodes,) arrays, m)."""
     skins, spars = wall_masses(dm, t)
-    ribs = rib_mass(dm.wing_area_m2, dm.material.rho, dm.root_thickness_m, dm.tip_thickness_m)
+    ribs = rib_mass(dm.wing_area_m2, dm.material.rho, dm.rib_root_m, dm.rib_tip_m)
     f = dm.secondary_fraction
     primary = skins + spars + ribs
     fixed = dm.secondary_mass_kg

@@ -555,11 +555,14 @@ def lift_slope_function(dm: DesignModel, aero=None):
 #: Sizing modes of `design_aircraft` (`jaxwing design --sizing`):
 #:   "rational" (default)  the file's gust model and roll reaction (by default the
 #:                         rational roll cases of CS 25.349(a), `jaxwing.loads.cases`);
-#:   "seed"                what the seed specifies: the sharp-edged gust of eq. 90 and
-#:                         the roll case reacted at the wing root (its one-wing model
-#:                         is clamped there; how its rolling moment was reacted is not
-#:                         stated), with its allowables, eqs. 9-16 and rib formula.
-#: Both on the converged mesh, with the nodal sizing of this module.
+#:   "seed"                what the seed specifies: the sharp-edged gust of eq. 90, the
+#:                         roll case reacted at the wing root (its one-wing model is
+#:                         clamped there; how its rolling moment was reacted is not
+#:                         stated) and the rib formula eq. 16 as its text writes it,
+#:                         with the root and tip chords (`build.with_rib_chords`);
+#:                         the default reads Torenbeek's airfoil thicknesses there.
+#: Both with the file's allowables (eqs. 9-15), on the converged mesh, with the nodal
+#: sizing of this module.
 SIZING_MODES = ("rational", "seed")
 
 #: The default spanwise mesh of a design, beam elements (= VLM strips) per half wing:
@@ -618,7 +621,7 @@ def prepare_design(aircraft, *, include=None, n_span=DEFAULT_N_SPAN, n_chord=Non
                    symmetric_only=False) -> DesignSetup:
     """The models and critical cases of a design (see `design_aircraft`), without sizing.
     `n_span=None`: the file's own mesh. `symmetric_only`: leave the roll cases out."""
-    from jaxwing.design.build import build_design_model, check_roll_inertia
+    from jaxwing.design.build import build_design_model, check_roll_inertia, with_rib_chords
     from jaxwing.loads.cases import critical_load_cases
 
     start = time.perf_counter()
@@ -649,6 +652,8 @@ def prepare_design(aircraft, *, include=None, n_span=DEFAULT_N_SPAN, n_chord=Non
         return dm
 
     half, full = patch(half), patch(full)
+    if seed:
+        half, full = with_rib_chords(half, aircraft), None if full is None else with_rib_chords(full, aircraft)
     for c in run:
         if not c.symmetric:
             check_roll_inertia(full, c)
