@@ -150,15 +150,23 @@ def print_table3(t3s):
         print(line)
 
 
-def convergence(names, meshes, sizing, log=print):
-    """{aircraft: {n_span: wingbox kg}} and the observed orders."""
+def convergence(names, meshes, sizing, log=print, failures=None):
+    """{aircraft: {n_span: wingbox kg, or None where that design failed}}; the failures'
+    messages go to `failures` (keyed (aircraft, n_span)) and to the log."""
     out = {}
+    failures = {} if failures is None else failures
     for name in names:
         ac = load_aircraft(name)
         out[name] = {}
         for n in meshes:
             t0 = time.perf_counter()
-            m = float(design_aircraft(ac, **_mesh(n), sizing=sizing).design.mass.wingbox_kg)
+            try:
+                m = float(design_aircraft(ac, **_mesh(n), sizing=sizing).design.mass.wingbox_kg)
+            except Exception as e:  # noqa: BLE001  (one mesh that fails is reported, the table goes on)
+                out[name][n] = None
+                failures[(name, n)] = f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"
+                log(f"  convergence {name} ({sizing}) {n} el.: FAILED {failures[(name, n)]}")
+                continue
             out[name][n] = m
             log(f"  convergence {name} ({sizing}) {n} el.: {m:.1f} kg ({time.perf_counter() - t0:.0f} s)")
     return out
@@ -166,7 +174,7 @@ def convergence(names, meshes, sizing, log=print):
 
 def observed_order(masses: dict):
     ns = sorted(masses)
-    if len(ns) < 3:
+    if len(ns) < 3 or any(masses[n] is None for n in ns[-3:]):
         return None
     a, b, c = (masses[n] for n in ns[-3:])
     if b == c or a == b:
@@ -180,9 +188,10 @@ def convergence_lines(conv, sizing) -> list[str]:
              + " | ".join(f"{a} -> {b}" for a, b in zip(meshes, meshes[1:])) + " | observed order |",
              "|---" * (2 * len(meshes) + 1) + "|"]
     for name, m in conv.items():
-        ch = [f"{_pct(m[b], m[a]):+.2f} %" for a, b in zip(meshes, meshes[1:])]
+        ch = ["-" if None in (m[a], m[b]) else f"{_pct(m[b], m[a]):+.2f} %" for a, b in zip(meshes, meshes[1:])]
         p = observed_order(m)
-        lines.append(f"| {name} | " + " | ".join(f"{m[n]:.0f}" for n in meshes) + " | " + " | ".join(ch)
+        lines.append(f"| {name} | " + " | ".join("failed" if m[n] is None else f"{m[n]:.0f}" for n in meshes)
+                     + " | " + " | ".join(ch)
                      + f" | {'-' if p is None else f'{p:.2f}'} |")
     return lines
 
@@ -252,7 +261,8 @@ def main(argv=None):
     conv = {}
     if a.convergence is not None:
         meshes = a.convergence or [8, 16, 32, 64]
-        conv = {mo: convergence(ALL, meshes, mo, log) for mo in modes}
+        conv_failures = {mo: {} for mo in modes}
+        conv = {mo: convergence(ALL, meshes, mo, log, conv_failures[mo]) for mo in modes}
     sens = None if a.no_sensitivities or "seed" not in modes else sensitivities(a.n_span, log)
     print_table7(rows, modes)
     print_cases(rows)
@@ -264,6 +274,10 @@ def main(argv=None):
         print(f"\nConvergence with the mesh ({mo}), wingbox kg:")
         print("\n".join(lines))
         md += lines + [""]
+        for (name, n), why in conv_failures[mo].items():
+            print(f"  {name} at {n} el. failed: {why}")
+            md.append(f"- {name} at {n} elements failed: {why}")
+        md.append("")
     if sens:
         print_sensitivities(sens)
     print(f"\n(total {time.perf_counter() - t0:.0f} s)")
