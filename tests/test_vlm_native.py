@@ -321,11 +321,14 @@ def test_aeroelastic_gradient_with_native_kernels_equals_jax_and_finite_differen
     its gradient w.r.t. EI, GJ and the lift target: started at the JAX kernels'
     equilibrium, the native Newton stops there at once (it is an equilibrium of the
     native residual), and value, loads and gradient equal the JAX ones (1e-12, 1e-10,
-    1e-10); started cold, it reaches the same equilibrium to the solve's tolerance (the
-    two Newtons' approximate Jacobians differ, so their last iterates do: both stop at
-    the scaled-residual floor, ~1e-9 here; measured 1e-10 apart in the value, 1e-9
-    asserted); the gradient matches Richardson-extrapolated central differences (1e-6;
-    steps 2e-3 and 1e-3 of each value)."""
+    1e-10); started cold, it takes the JAX Newton's numerical path (the solver's
+    defaults depend on the shapes only, not on the kernels), so the same number of
+    iterations to the same equilibrium and gradient to round-off (1e-12, 1e-10); the
+    gradient matches Richardson-extrapolated central differences (steps 2e-3 and 1e-3
+    of each value) to 1e-5: the solve's value carries a noise of a few 1e-10 (the
+    Newton converges linearly to its scaled-residual floor), which the differences
+    divide by the step: their estimates for steps 1e-3, 2e-3 and 4e-3 spread by 3e-6
+    on the GJ component."""
     from conftest import richardson_fd
 
     from jaxwing.coupling.equilibrium import AeroelasticModel, solve_aeroelastic
@@ -369,12 +372,13 @@ def test_aeroelastic_gradient_with_native_kernels_equals_jax_and_finite_differen
 
     cold = lambda p: f_nat(p, jnp.zeros_like(s_ref.q), flight.alpha)  # noqa: E731  (the default start)
     (v_cold, s_cold), g_cold = cold(p0)
-    assert int(s_cold.result) == 0 and int(s_cold.num_steps) > 0
-    assert abs(float(v_cold - v_ref)) < 1e-9 * abs(float(v_ref))
+    assert int(s_cold.result) == 0 and int(s_cold.num_steps) == int(s_ref.num_steps) > 0
+    assert abs(float(v_cold - v_ref)) < 1e-12 * abs(float(v_ref))
+    assert _rel(g_cold, g_ref) < 1e-10
     for i in range(3):
         e = jnp.eye(3)[i] * float(p0[i])
         fd = richardson_fd(lambda s: float(cold(p0 + s * e)[0][0]), 2e-3) / float(p0[i])  # noqa: B023
-        assert abs(float(g_cold[i]) - fd) <= 1e-6 * abs(fd)
+        assert abs(float(g_cold[i]) - fd) <= 1e-5 * abs(fd)
 
 
 @pytest.mark.parametrize("half", [True, False])
@@ -399,3 +403,44 @@ def test_native_influence_values_equal_the_jax_assembly(half):
     E, idx, (nc, ns), sym = vlm._surface_lattices(fr)[0]
     with pytest.raises(ValueError, match="not the lattice of"):
         native.wash_matrix(coll, normals, E, fr.wake_dir_stretched, idx, 1e-6, sym, (nc + 1, ns))
+
+
+def test_large_lattice_coupled_solve_takes_the_same_path_on_either_kernels(monkeypatch):
+    """Issue 31 item 9: the coupled Newton's numerical path on a large lattice (the VLM
+    linearised at each iterate, structural sub-steps, Jacobian reuse near the solution,
+    the refined adjoint) is chosen by the shapes (`vlm.large_lattice`), not by the
+    kernels: the same trimmed solve with the native and with the JAX kernels takes the
+    same iterations to the same equilibrium, alpha and divergence pressure to
+    round-off (1e-12; 1e-9 for the divergence pressure, an eigenvalue of a Jacobian
+    formed from kernel values that differ in the last digits). The size threshold is
+    lowered so that a small wing (7 elements, 3 x 7 panels) counts as large: the path,
+    not the lattice size, is what is compared (the real threshold is about 200 panels)."""
+    from jaxwing.coupling import equilibrium as eq
+    from jaxwing.geometry.elastic_axis import elastic_axis, mesh_beam_map
+    from jaxwing.geometry.mesh import surface_mesh
+    from jaxwing.geometry.planform import LiftingSurface, Partition
+    from jaxwing.structures.loads import Loads
+    from jaxwing.structures.model import beam_model
+    from jaxwing.structures.stiffness import SectionStiffness
+
+    surf = LiftingSurface("wing", [0, 0, 0], [Partition(10.0, 1.0, n_span=7, front_spar=0.3, rear_spar=0.5)],
+                          n_chord=3)
+    mesh, ax = surface_mesh(surf), elastic_axis(surf)
+    n = ax.n_elements
+    sec = SectionStiffness.euler_bernoulli(jnp.full(n, 1e9), jnp.full(n, 2e5), jnp.full(n, 1e6), jnp.full(n, 5e7))
+    reference = Reference(jnp.asarray(20.0), jnp.asarray(1.0), jnp.asarray(20.0), jnp.zeros(3))
+    model = eq.AeroelasticModel(beam_model(ax.nodes, sec, ax.up, clamped=(0,)), (mesh,), (mesh_beam_map(ax),),
+                                reference)
+    flight = flight_state(50.0, 1.225, alpha=0.05)
+    monkeypatch.setattr(native, "AUTO_MIN_PAIRS", 1)
+    assert vlm.large_lattice([mesh.shape], [mesh.symmetric])
+    params = (model, VortexLattice(kernels="jax"))
+    assert eq._large_vlm(params)
+    sols = [eq.solve_aeroelastic(model, VortexLattice(kernels=k), flight, Loads.zeros(model.structure),
+                                 lift_target=0.5 * 1.225 * 50.0**2 * 20.0 * 0.3) for k in ("native", "jax")]
+    nat, ref = sols
+    assert int(nat.result) == int(ref.result) == 0
+    assert int(nat.num_steps) == int(ref.num_steps) > 0
+    assert _rel(nat.q, ref.q) < 1e-12
+    assert abs(float(nat.alpha - ref.alpha)) < 1e-12 * abs(float(ref.alpha))
+    assert abs(float(nat.divergence_pressure / ref.divergence_pressure) - 1.0) < 1e-9

@@ -802,12 +802,23 @@ def uses_native_kernels(method: VortexLattice, shapes, symmetric, n_points: int 
         return True
     n_points = sum(nc * ns for nc, ns in shapes) if n_points is None else n_points
     n_filaments = sum(nc * ns + nc * (ns + 1) + ns + 1 for nc, ns in shapes)
-    pairs = n_points * n_filaments * (2 if any(symmetric) else 1)
     # the derivative coefficients of the wash and the velocity, float64: per point and
     # filament 4 numbers, per point and lattice node 12 (the JAX kernels work in chunks)
     nodes = sum((nc + 1) * (ns + 1) for nc, ns in shapes)
     coefficient_bytes = 8 * n_points * (4 * n_filaments + 12 * nodes)
-    return pairs >= native.AUTO_MIN_PAIRS and coefficient_bytes <= native.AUTO_MAX_BYTES
+    return large_lattice(shapes, symmetric, n_points) and coefficient_bytes <= native.AUTO_MAX_BYTES
+
+
+def large_lattice(shapes, symmetric, n_points: int | None = None) -> bool:
+    """Whether surfaces with (nc, ns) panels `shapes` and mirror flags `symmetric` make
+    a large lattice: at least `native.AUTO_MIN_PAIRS` point-filament pairs (mirror
+    images counted) between its n_points (default: the panels) evaluation points and
+    its filaments, about a 200-panel half wing. Shapes only, whatever the kernels: the
+    coupled solver chooses its numerical path by it (`jaxwing.coupling.equilibrium`),
+    so that the same inputs take the same path with the native and the JAX kernels."""
+    n_points = sum(nc * ns for nc, ns in shapes) if n_points is None else n_points
+    n_filaments = sum(nc * ns + nc * (ns + 1) + ns + 1 for nc, ns in shapes)
+    return n_points * n_filaments * (2 if any(symmetric) else 1) >= native.AUTO_MIN_PAIRS
 
 
 def _surface_lattices(fr: _Frame):

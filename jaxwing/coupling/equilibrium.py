@@ -51,15 +51,14 @@ Aerodynamics in the residual (`CoupledNewton` / `Staggered` settings):
                      iteration. Measured on the A320 2.5 g pull-up (16 elements, 64
                      panels): 6 iterations; the equilibrium equals the naive full
                      re-assembly at every evaluation (`frozen_influence=False`) to the
-                     residual tolerance (tests/test_coupling_equilibrium.py). Where
-                     the lattice runs on the native kernels (1000 panels) the
-                     iteration holds a `vlm.Linearisation` instead (the solve at the
+                     residual tolerance (tests/test_coupling_equilibrium.py). On a
+                     large lattice (`vlm.large_lattice`: 1000 panels, whichever
+                     kernels it runs on) the iteration holds a `vlm.Linearisation` instead (the solve at the
                      trial shape, its LU and induced velocities: no (3, N, N)
                      matrices), whose Jacobian also misses the change of the
                      near-field velocity, and forms its Jacobian by graph colouring
                      (`_coloured_external`): on the A320 at 40 elements and 1000
-                     panels 8 iterations instead of 7, about 100 instead of 270 ms
-                     each (the linearisation 70-90 ms, residual and Jacobian 34 ms).
+                     panels one iteration more, each well under half the cost.
     refreeze=False   influence frozen once on the jig meshes at the initial alpha, with
                      the linear Kutta-Joukowski forces (onset flow only; the near-field
                      forces of a frozen lattice miss a first-order term): the
@@ -79,8 +78,8 @@ Forward schemes (selectable, same equilibrium):
                      structural tangent (element-level AD) minus the aerodynamic
                      stiffness d(P^T F_aero)/dx by forward-mode AD, evaluated together
                      with the residual; full steps, halved only on NaN; adaptive load
-                     steps (one by default, halved on failure). Where the lattice
-                     runs on the native kernels each step solves the structure
+                     steps (one by default, halved on failure). On a large lattice
+                     each step solves the structure
                      nonlinearly under the aerodynamic loads linearised at the iterate
                      (`_structural_step`: a few cheap structural Newton steps per
                      expensive aerodynamic evaluation; the plain step where they do not
@@ -98,14 +97,14 @@ Derivatives: whatever the forward scheme, the converged x* is differentiated by 
 implicit function theorem of the residual that was solved: dx = -J^{-1} (dr/dtheta)
 dtheta through `jax.lax.custom_linear_solve`, so reverse mode costs one transposed
 solve (the adjoint) and forward mode one solve; the iterations are never
-differentiated. With the VLM re-assembled on the JAX kernels (the design meshes), J,
+differentiated. With the VLM re-assembled on a small lattice (the design meshes), J,
 the parameter tangent dr/dtheta and the loads at x* are all differentiated through the
 lattice frozen at x* with its circulation (`_linearised`: exact, at O(N^2) matrix
 products per direction instead of a pass over the point-filament pairs), J formed and
-factorised once. On the native kernels (1000 panels) J is the Newton's last one, which
+factorised once. On a large lattice (1000 panels) J is the Newton's last one, which
 lacks the influence derivative, and the solve is refined (`adjoint_refinements` times,
 y <- y + J^-1 (b - J_full y)) with exact products of the re-assembled residual (a JVP,
-or in reverse mode a VJP, through the native kernels); every such product, and the loads
+or in reverse mode a VJP, through the assembly); every such product, and the loads
 at the solution, evaluate the VLM at x*, which the Newton's last iteration solved: its
 linearisation is reused there (`vlm.Assembled`: the LU, circulation and near-field
 velocity; no assembly, 2 LUs and 4 kernel passes fewer in the A320 gradient). With an
@@ -143,12 +142,12 @@ from jaxwing.aerodynamics.vlm import (
     Linearisation,
     VortexLattice,
     influence_values,
+    large_lattice,
     linearisation,
     linearised_solution,
     linearised_wash_residual,
     lu_factor,
     lu_solve,
-    uses_native_kernels,
 )
 from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, deform_stations, nodal_loads, station_loads, station_states
 from jaxwing.structures.loads import Loads, dead_loads, follower_loads
@@ -211,42 +210,42 @@ class CoupledNewton(eqx.Module):
     mesh (see the module docstring for the residual this solves). `refreeze`: with
     the frozen influence, re-assemble it on the trial shape of every iteration, so the
     solved residual is the fully re-assembled one; its derivatives are those of that
-    residual (on the JAX kernels through the lattice frozen at the solution, exact; on
-    the native kernels the Newton's last Jacobian refined `adjoint_refinements` times
-    with exact products of the re-assembled residual).
+    residual (on a small lattice through the lattice frozen at the solution, exact; on a
+    large one, `vlm.large_lattice`, the Newton's last Jacobian refined
+    `adjoint_refinements` times with exact products of the re-assembled residual).
     `lattice_derivative`: with `refreeze`, the Jacobian of every iteration also carries
     the change of the lattice geometry with the deformation (the influence with its
     circulation, `VortexLattice.influence(..., reference=)`), which makes its
     structural block the exact Jacobian of the re-assembled residual (the alpha
     column still misses the frozen wake direction's change), so the divergence check
     linearises the full VLM; it costs one reverse pass over the point-filament pairs
-    per iteration and about a dozen floats per pair. Measured on the A320 design
-    meshes: the same 5 iterations at rtol 1e-7, 77 -> 140 ms per solve; 1000 panels
-    not measured.
+    per iteration and about a dozen floats per pair (on the design meshes the same
+    iterations at nearly twice the time per solve).
     `structural_steps`: at most this many structural Newton steps per iteration with
     the aerodynamic loads linearised at the iterate (`_structural_step`); 0: the plain
-    coupled Newton step. None (default): 20 where the lattice runs on the native kernels
-    (a 247-DOF structural step, ~3 ms, against ~100 ms for a 1000-panel VLM evaluation:
-    the A320 at 40 elements in 5 iterations instead of 8, 912 -> 589 ms), else 0 (on the
-    64-panel design meshes an evaluation costs about what a structural step does: 6
-    iterations instead of 5 there, but 41 against 53 ms and 12 against 22 s compile).
+    coupled Newton step. None (default): 20 on a large lattice (`vlm.large_lattice`:
+    a structural step costs a few per cent of a VLM evaluation there, and resolving
+    the beam's geometric nonlinearity without new evaluations saves iterations), else
+    0 (on the design meshes an evaluation costs about what a structural step does, and
+    the plain step compiles faster).
     `jacobian_reuse_rtol`: an iterate whose predecessor's scaled residual is at or below
     this keeps the predecessor's Jacobian: only its residual is evaluated (the
-    aerodynamics still solved there; on the native kernels without the collocation
-    velocities, which only the Jacobian needs). The Newton converges linearly anyway
-    (its Jacobian lacks the influence derivative), and near the solution the Jacobian
-    changes less than it misses. 0: a new Jacobian at every iterate. None (default):
-    1e-3 where the lattice runs on the native kernels, else 0. The divergence check and
-    the implicit rule's refinement then use the last Jacobian formed (of an iterate
-    within that residual of the solution; the refinement makes the derivatives exact
-    regardless). A320, 40 elements / 1000 panels: the last three of six evaluations
-    reuse it, solve 624 -> 517 ms, gradient 786 -> 688 ms (interleaved A/B), the same 5
-    iterations and equilibrium, divergence pressure 1e-4 lower, gradient 6e-12 apart;
-    with 1e-2 491 / 662 ms, but divergence 3e-4 off and gradient 1e-7 apart (the
-    refinement converges more slowly from an older Jacobian). Under `jax.vmap` the choice
-    between the two evaluations is a select that runs both (each batch member decides
-    on its own residual), so a vmapped batch of native-kernel solves pays for both:
-    pass 0 there (the design meshes' default)."""
+    aerodynamics still solved there, without the collocation velocities, which only the
+    Jacobian needs). The Newton converges linearly anyway (its Jacobian lacks the
+    influence derivative), and near the solution the Jacobian changes less than it
+    misses. 0: a new Jacobian at every iterate. None (default): 1e-3 on a large
+    lattice, else 0. The divergence check and the implicit rule's refinement then use
+    the last Jacobian formed (of an iterate within that residual of the solution; the
+    refinement makes the derivatives exact regardless; a larger value such as 1e-2
+    saves one more Jacobian but the refinement then converges more slowly from the
+    older one). Under `jax.vmap` the choice between the two evaluations is a select
+    that runs both (each batch member decides on its own residual), so a vmapped batch
+    of large-lattice solves pays for both: pass 0 there (the design meshes' default).
+
+    The defaults depend on the problem's shapes only, never on the kernels the lattice
+    runs on (`VortexLattice.kernels`, and whether the native ones could be built): the
+    same inputs take the same numerical path, whose results differ between the kernels
+    by round-off only."""
 
     rtol: float = eqx.field(static=True, default=1e-9)
     max_steps: int = eqx.field(static=True, default=20)
@@ -675,13 +674,13 @@ def _evaluator(static, refrozen, lattice_derivative=False):
     frozen for J, so r is the fully re-assembled residual and J its Jacobian without the
     influence derivative (the aerodynamic stiffness of the lattice at that shape, ~1e-3
     relative to J). The Newton is never differentiated (the implicit rule is), so that
-    influence is assembled as constants: with the native kernels where the lattice runs
-    on them, as a `vlm.Linearisation` at x, returned as `lin` (the VLM solved at x: the
+    influence is assembled as constants: on a large lattice (`vlm.large_lattice`,
+    whichever kernels), as a `vlm.Linearisation` at x, returned as `lin` (the VLM solved at x: the
     implicit rule and the loads at the solution reuse the last one, `vlm.Assembled`);
     else lin is None."""
     if refrozen:
         def evaluate(x, p, JK=None, fresh=True):
-            if _native_vlm(p) and not lattice_derivative:
+            if _large_vlm(p) and not lattice_derivative:
                 def full():
                     lin = _linearisation_at(x, p, static)
                     return *_residual_and_jacobian(x, _with_influence(p, lin), static), lin
@@ -729,10 +728,10 @@ def _newton(x0, params, static, solver: CoupledNewton, evaluate=None):
     n = x0.shape[0]
     structural_steps = solver.structural_steps
     if structural_steps is None:
-        structural_steps = 20 if _native_vlm(params) else 0
+        structural_steps = 20 if _large_vlm(params) else 0
     reuse_rtol = solver.jacobian_reuse_rtol
     if reuse_rtol is None:
-        reuse_rtol = 1e-3 if _native_vlm(params) else 0.0
+        reuse_rtol = 1e-3 if _large_vlm(params) else 0.0
 
     lin_like = jax.tree.map(jnp.zeros_like, jax.eval_shape(evaluate, x0, params)[2])
 
@@ -878,7 +877,7 @@ def _influence_at(x, params, static, lattice_derivative=False, constant=False):
 def _lattice_rule(params) -> bool:
     """Whether derivatives at the solution go through `_linearised`: the VLM
     re-assembled (params carry no influence) on the JAX kernels (the design meshes)."""
-    return params[5] is None and _is_vlm(params[1]) and not _native_vlm(params)
+    return params[5] is None and _is_vlm(params[1]) and not _large_vlm(params)
 
 
 # the flight-state leaves the lattice geometry depends on: the wake direction (alpha,
@@ -1044,7 +1043,7 @@ def _staggered(x0, params, static, solver: Staggered):
 def _equilibrium(params, x0, *, static, solver, refrozen):
     """x*, (status, iterations, residual, load fraction, first load fraction), the
     coupled Jacobians (J(x*), J at the start) and the VLM linearisation at x* (None
-    unless the lattice runs on the native kernels; see `_evaluator`), not
+    unless the lattice is a large one; see `_evaluator`), not
     differentiated: they serve the implicit rule and the stability checks (with
     `refrozen`, J without the influence derivative)."""
     x0 = jax.lax.stop_gradient(x0)
@@ -1076,8 +1075,8 @@ def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
     else:
         J = Js[0][0]
     # the Newton's refrozen J lacks the influence derivative: refined with exact products
-    # where the lattice runs on the native kernels (their tangents and adjoints are the
-    # cheap ones at 1000 panels)
+    # on a large lattice (there a tangent or an adjoint through the assembly is cheaper
+    # than the exact Jacobian)
     refine = refrozen and not staggered and not lattice
     if lattice:
         res = lambda y, p, st: _linearised(y, p, fn=_residual, static=st)  # noqa: E731
@@ -1136,12 +1135,14 @@ def _equilibrium_jvp(primals, tangents, *, static, solver, refrozen):
 # Entry point
 
 
-def _native_vlm(params) -> bool:
-    """Whether the VLM of params solves the model's meshes with the native kernels."""
+def _large_vlm(params) -> bool:
+    """Whether the aerodynamics of params is a VLM on a large lattice
+    (`vlm.large_lattice`: from the meshes' shapes, whichever kernels it runs on), which
+    chooses the Newton's numerical path (see `CoupledNewton`, `_evaluator`)."""
     model, aero = params[:2]
     if not isinstance(aero, VortexLattice):
         return False
-    return uses_native_kernels(aero, [m.shape for m in model.meshes], [m.symmetric for m in model.meshes])
+    return large_lattice([m.shape for m in model.meshes], [m.symmetric for m in model.meshes])
 
 
 def _is_vlm(aero) -> bool:
@@ -1253,11 +1254,12 @@ def _solve_jit(model, aero, flight, dead, lift_target, alpha0, q0, solver, throw
     q, fl = _aero_state(x, static, flight)
     qn = S.to_full(q)
     # loads at the solution: the re-assembled VLM with its derivatives through the
-    # lattice frozen there (JAX kernels), or as the residual had them (the native
-    # kernels, whose tangents are cheap; or the influence frozen on the jig)
+    # lattice frozen there (a small lattice), or as the residual had them (a large
+    # lattice, whose tangents through the assembly are the cheaper ones; or the
+    # influence frozen on the jig)
     if _lattice_rule(params):
         loads = _linearised(x, params, fn=_solution_loads, static=static)
-    else:  # the native VLM at x*: the last linearisation's LU, circulation and velocities
+    else:  # a large lattice at x*: the last linearisation's LU, circulation and velocities
         _, loads = aero_nodal_loads(model, aero, fl, qn, influence if lin is None else Assembled(lin))
     # roll_rate / roll_acceleration None where not solved (no output added to the
     # program: `solve_aeroelastic` sets 0)
