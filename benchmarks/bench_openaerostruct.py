@@ -48,7 +48,8 @@ Modelling differences that explain differing numbers:
       reverse mode.
     * OAS iterates the coupling with Aitken-accelerated Gauss-Seidel (atol 1e-7) and
       computes total derivatives with a direct linear solve of the assembled coupled
-      Jacobian; jaxwing converges its loop to a scaled residual of 1e-9, and forms its
+      Jacobian; jaxwing converges its loop to a scaled residual of 1e-9 (or the
+      residual's round-off floor, which grows with the mesh), and forms its
       exact coupled Jacobian for the implicit derivatives through the VLM influence
       frozen at the solution with its circulation (`equilibrium._linearised`; 15 ms
       here, against 301 ms by forward-mode AD through the assembly).
@@ -234,6 +235,40 @@ def twisted(mesh: SurfaceMesh, twist) -> SurfaceMesh:
     z = c[None, :, 2] - st * d[..., 0] + ct * d[..., 2]
     return SurfaceMesh(jnp.stack([x, V[..., 1], z], -1), mesh.camber_slope, mesh.control_index,
                        mesh.control_gain, symmetric=True)
+
+
+def tube_wing_inputs(num_y: int):
+    """(jig mesh, radius, thickness) of OAS's tube wing at `num_y`, built without OAS
+    in OAS's layout (what `oas_aerostruct(num_y)` gives as `wing.mesh`, `wing.radius`
+    and `wing.thickness`; tests/test_openaerostruct.py checks that they are equal):
+    the `rect` half mesh (num_x, (num_y + 1) / 2, 3), x from the leading edge (0) to
+    the chord, y from the left tip (-b/2) to the root (0), uniform spacing, z = 0;
+    per element from the tip, the tube radius t/c * chord / 2 and the wall thickness,
+    OAS's B-spline of `thickness_cp` (tip to root) at the element centres, which for
+    these collinear control points is their straight line."""
+    if num_y < 3 or num_y % 2 == 0:
+        raise ValueError(f"num_y: OAS's symmetric mesh needs an odd num_y >= 3, got {num_y}")
+    ny = (num_y + 1) // 2
+    x = np.linspace(0.0, WING["root_chord"], WING["num_x"])
+    y = np.linspace(-0.5 * WING["span"], 0.0, ny)
+    mesh = np.stack(np.broadcast_arrays(x[:, None], y[None, :], 0.0), -1)
+    cp = np.asarray(WING["thickness_cp"], float)
+    u = np.linspace(0.0, 1.0, cp.size)
+    if np.ptp(np.diff(cp) / np.diff(u)) > 1e-12:
+        raise NotImplementedError("thickness_cp: only collinear control points (the B-spline is then their line)")
+    centres = (np.arange(ny - 1) + 0.5) / (ny - 1)
+    thickness = np.interp(centres, u, cp)
+    radius = np.full(ny - 1, 0.5 * WING["t_over_c"] * WING["root_chord"])
+    return mesh, radius, thickness
+
+
+def tube_wing(num_y: int, solver=None):
+    """(`JaxwingTube`, theta at OAS's starting point: no twist, OAS's thicknesses root
+    to tip, alpha 5 deg) of OAS's tube wing at `num_y`, built without OAS."""
+    mesh, radius, thickness = tube_wing_inputs(num_y)
+    wing = JaxwingTube(mesh, radius, solver)
+    theta = (jnp.zeros(wing.mesh.shape[1] + 1), jnp.asarray(thickness[::-1]), jnp.deg2rad(FLIGHT["alpha_deg"]))
+    return wing, theta
 
 
 class JaxwingTube:

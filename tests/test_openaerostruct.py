@@ -38,3 +38,17 @@ def test_rigid_lift_coefficient_matches_openaerostruct_on_the_same_mesh():
     # Induced drag is not part of the 1 % requirement (OAS: near-field panel forces);
     # it is still the same physics, within 5 %.
     assert abs(float(loads.CD_induced) / cdi_oas - 1) < 0.05
+
+
+@pytest.mark.parametrize("num_y", [61, 121])
+def test_tube_wing_built_without_openaerostruct_is_openaerostructs(num_y):
+    """`tube_wing_inputs` (what tests/test_tube_wing.py solves without OAS) gives OAS's
+    own jig mesh, tube radii and wall thicknesses."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prob = boas.oas_aerostruct(num_y)
+        prob.run_model()
+    mesh, radius, thickness = boas.tube_wing_inputs(num_y)
+    np.testing.assert_allclose(mesh, np.array(prob["wing.mesh"]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(radius, np.ravel(prob["wing.radius"]), rtol=1e-12)
+    np.testing.assert_allclose(thickness, np.ravel(prob["wing.thickness"]), rtol=1e-12)

@@ -202,8 +202,10 @@ class CoupledNewton(eqx.Module):
     """Newton settings. `rtol`: max-norm of the scaled residual (forces over the
     characteristic aerodynamic force, moments over it times the span, trim as a fraction
     of the target lift, the rolling moment of `roll_trim` over the target lift times the
-    reference span). `max_steps`: per load step. `n_load_steps`: the first load
-    step applies 1/n_load_steps of the loads (dead loads and the target lift, or the
+    reference span), or the round-off floor of the displacements reached where that is
+    larger (the axial forces' round-off, `_tolerance_floor`: it grows as the square of
+    the number of elements: 1e-7 on OpenAeroStruct's tube wing at 60 elements per half
+    wing). `max_steps`: per load step. `n_load_steps`: the first load step applies 1/n_load_steps of the loads (dead loads and the target lift, or the
     dynamic pressure without trim); later steps adapt (doubled after a success, halved
     after a failure, at most `max_cuts` halvings). `nonlinear`: corotational (True) or
     linear beam (False). `frozen_influence`: VLM influence matrices frozen on the jig
@@ -267,7 +269,10 @@ class Staggered(eqx.Module):
     `relaxation`: under-relaxation factor of the structural update. With `refreeze`
     (default) the aerodynamics of every pass is assembled on the current shape (the
     seed's loop, the same residual as `CoupledNewton(refreeze=True)`); else as
-    `CoupledNewton(refreeze=False)`."""
+    `CoupledNewton(refreeze=False)`. `rtol` and the round-off floor as in
+    `CoupledNewton`. `max_steps`: passes; the loop contracts by about q / q_D per pass
+    (the dynamic pressure over the divergence one), which the mesh does not change
+    (OpenAeroStruct's tube wing: 7 passes at num_y 61, 121 and 241)."""
 
     rtol: float = eqx.field(static=True, default=1e-9)
     max_steps: int = eqx.field(static=True, default=200)
@@ -644,6 +649,15 @@ def _tolerance_floor(params, scale):
     return 64.0 * jnp.finfo(scale.dtype).eps * k_ax / s_min
 
 
+def _tolerance(rtol, floor, x, static):
+    """The scaled-residual tolerance at x: rtol, or the round-off floor of x's
+    displacements where that is larger (`_tolerance_floor`: it grows as the square of
+    the number of elements, so a fine mesh cannot reach a fixed rtol). With roll trim
+    x's last entry, p in rad/s, is left out: its size says nothing about the axial
+    round-off."""
+    return jnp.maximum(rtol, floor * jnp.max(jnp.abs(x if _n_trim(static) < 2 else x[:-1])))
+
+
 def _residual_and_jacobian(x, p, static):
     """(r(x), (J(x), K(x))) in one pass: the aerodynamic part by forward-mode AD (its
     primal comes with it; with a `vlm.Linearisation` in p by `_coloured_external`), the
@@ -739,9 +753,7 @@ def _newton(x0, params, static, solver: CoupledNewton, evaluate=None):
         p = _load_fraction(params, static, lam)
         # intermediate load steps need no tight convergence, only a good start
         rtol = jnp.where(lam < 1.0, jnp.maximum(rtol_final, 1e-4), rtol_final)
-        # (the floor of the displacements: with roll trim x's last entry, p in rad/s, is
-        # left out, whose size says nothing about the axial round-off)
-        tol = lambda x: jnp.maximum(rtol, floor * jnp.max(jnp.abs(x if _n_trim(static) < 2 else x[:-1])))
+        tol = lambda x: _tolerance(rtol, floor, x, static)  # noqa: E731
 
         # One loop, one evaluation site (compile time): each pass evaluates (r, J) at
         # the trial point x + a dx. A finite trial is accepted and, unless converged,
@@ -983,6 +995,7 @@ def _staggered(x0, params, static, solver: Staggered):
     model, aero, flight, dead, lift_target, _ = params
     nonlinear = static[1]
     scale = _scale(params, static, x0.shape[0])
+    floor = _tolerance_floor(params, scale)
     rnorm = lambda r: jnp.max(jnp.abs(r / scale))
     S = model.structure
 
@@ -1020,12 +1033,13 @@ def _staggered(x0, params, static, solver: Staggered):
 
     def cond(st):
         x, rn, it, status, _ = st
-        return (status == SUCCESSFUL) & (it < solver.max_steps) & (rn > solver.rtol)
+        return (status == SUCCESSFUL) & (it < solver.max_steps) & (rn > _tolerance(solver.rtol, floor, x, static))
 
     e0 = _external(x0, params, static)
     init = (x0, rnorm(_internal(x0, params, static) + e0), jnp.asarray(0), jnp.asarray(SUCCESSFUL), e0)
     x, rn, it, status, _ = jax.lax.while_loop(cond, body, init)
-    status = jnp.where((status == SUCCESSFUL) & (rn > solver.rtol), MAX_STEPS_REACHED, status)
+    status = jnp.where((status == SUCCESSFUL) & (rn > _tolerance(solver.rtol, floor, x, static)), MAX_STEPS_REACHED,
+                       status)
     # The divergence check linearises at the state reached, as the Newton's does: with
     # the VLM influence assembled there and frozen (the exact Jacobian through the
     # assembly cost 0.41 of a 0.45 s analysis of OpenAeroStruct's tube wing). The loop
