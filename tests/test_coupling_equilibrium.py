@@ -21,6 +21,8 @@ from jaxwing.aerodynamics.lifting_line import LiftingLine
 from jaxwing.aerodynamics.vlm import VortexLattice
 from jaxwing.coupling.equilibrium import (
     ABOVE_DIVERGENCE,
+    BEYOND_VALIDITY,
+    SUCCESSFUL,
     AeroelasticError,
     TRIM_UNREACHABLE,
     AeroelasticModel,
@@ -371,6 +373,21 @@ def test_unreachable_trim_target_is_reported_with_the_state_reached():
     sol = _trim(m, Q_INF * 2 * SPAN * CHORD * 40.0)  # CL 40: beyond any lift curve
     assert int(sol.result) == TRIM_UNREACHABLE
     assert np.isfinite(float(sol.alpha)) and int(sol.num_steps) > 0 and float(sol.residual) > 1e-9
+
+
+def test_converged_state_beyond_the_lattice_validity_is_reported():
+    """Issue 31 item 8: at a fixed alpha of 80 deg the VLM (no stall) loads the wing
+    with CL ~5 and the solve converges; the state is reported as BEYOND_VALIDITY (7),
+    not as a success (the same compile as the plain solve: only alpha differs), and
+    with throw=True refused with the alpha reached. At 44 deg it is a success."""
+    m = _model(1e8, 2e7)
+    steep = flight_state(V, RHO, alpha=np.deg2rad(80.0), control_deflections=[0.0])
+    sol = solve_aeroelastic(m, AERO, steep, Loads.zeros(m.structure), throw=False)
+    assert int(sol.result) == BEYOND_VALIDITY and float(sol.residual) < 1e-6 and float(sol.loads.CL) > 4.0
+    with pytest.raises(AeroelasticError, match="beyond the aerodynamic method's validity.*alpha 80.0000 deg"):
+        _solve(m, steep)
+    below = flight_state(V, RHO, alpha=np.deg2rad(44.0), control_deflections=[0.0])
+    assert int(solve_aeroelastic(m, AERO, below, Loads.zeros(m.structure), throw=False).result) == SUCCESSFUL
 
 
 def test_non_convergence_is_reported_not_returned_as_valid(q_divergence):

@@ -282,3 +282,28 @@ def test_bad_input_under_jit_raises_at_run_time():
     assert np.isfinite(a) and np.isfinite(b) and a != b
     with pytest.raises(Exception, match="must be finite"):
         jax.block_until_ready(cl(VortexLattice(), good.at[1, 1, 2].set(jnp.nan), FLIGHT))
+
+
+def test_alpha_beyond_the_lattice_validity_is_refused_or_reported():
+    """Issue 31 item 8: linear potential flow has no stall, so at 80 deg the AR-10
+    rectangle still 'lifts' (CL ~5, the linear theory's extrapolation). |alpha| above
+    `max_alpha` (45 deg) is refused by default, with the input named, on the host and
+    under jit; with `throw=False` the solution carries `result` = BEYOND_VALIDITY (7).
+    Within the limit nothing changes (result 0); a smaller limit is a setting."""
+    from jaxwing._status import BEYOND_VALIDITY, SUCCESSFUL
+
+    mesh = rectangle(10.0, 1.0, 2, 8)
+    steep = flight_state(50.0, 1.2, alpha=np.deg2rad(80.0))
+    with pytest.raises(JaxwingInputError, match=r"flight.alpha: \|alpha\| above max_alpha = 45 deg.*got 80 deg"):
+        VortexLattice()((mesh,), steep, REF)
+    sol = VortexLattice().solve((mesh,), steep, REF, throw=False)
+    assert int(sol.result) == BEYOND_VALIDITY and float(sol.loads.CL) > 4.0
+    assert int(VortexLattice().solve((mesh,), FLIGHT, REF).result) == SUCCESSFUL
+    assert int(VortexLattice(max_alpha=np.deg2rad(15.0)).solve(
+        (mesh,), flight_state(50.0, 1.2, alpha=np.deg2rad(-20.0)), REF, throw=False).result) == BEYOND_VALIDITY
+    cl = jax.jit(lambda a: VortexLattice()((mesh,), flight_state(50.0, 1.2, alpha=a), REF).CL)
+    assert np.isfinite(float(cl(0.1)))
+    with pytest.raises(Exception, match="beyond the validity of the vortex lattice"):
+        jax.block_until_ready(cl(np.deg2rad(80.0)))
+    with pytest.raises(JaxwingInputError, match="max_alpha"):
+        VortexLattice(max_alpha=2.0)

@@ -79,6 +79,9 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive, check_range, leading_message
+from jaxwing._status import MAX_STEPS_REACHED as MAX_ITERATIONS
+from jaxwing._status import NONFINITE, POST_STALL
+from jaxwing._status import SUCCESSFUL as SUCCESS
 from jaxwing.aerodynamics.airfoil import AbstractAirfoil, LinearAirfoil
 from jaxwing.aerodynamics.biot_savart import horseshoe_velocity, segment_velocity
 from jaxwing.aerodynamics.interface import (AeroLoads, FlightState, Reference, SurfaceMesh,
@@ -87,16 +90,17 @@ from jaxwing.aerodynamics.interface import (AeroLoads, FlightState, Reference, S
 _MIRROR = jnp.array([1.0, -1.0, 1.0])  # reflection y -> -y of a position or force
 _MIRROR_PSEUDO = jnp.array([-1.0, 1.0, -1.0])  # reflection of a moment (pseudo-vector)
 
-# Status codes of `LiftingLineSolution.result`.
-SUCCESS, MAX_ITERATIONS, NONFINITE, POST_STALL = 0, 1, 2, 3
-_MESSAGES = (
-    "",
-    "lifting line: Newton did not converge within max_iterations (see LiftingLine.solve for "
-    "the residual; try more iterations or a continuation start)",
-    "lifting line: non-finite circulation or residual (bad input or diverged Newton)",
-    "lifting line: converged with strips beyond the section c_l maximum (post-stall, the "
-    "solution is not unique); set allow_post_stall=True to accept it",
-)
+# Status codes of `LiftingLineSolution.result` (SUCCESS, MAX_ITERATIONS, NONFINITE,
+# POST_STALL, imported above): jaxwing's one enumeration (`jaxwing._status.Status`).
+_MESSAGES = tuple(
+    {
+        SUCCESS: "",
+        MAX_ITERATIONS: "lifting line: Newton did not converge within max_iterations (see LiftingLine.solve for "
+                        "the residual; try more iterations or a continuation start)",
+        NONFINITE: "lifting line: non-finite circulation or residual (bad input or diverged Newton)",
+        POST_STALL: "lifting line: converged with strips beyond the section c_l maximum (post-stall, the "
+                    "solution is not unique); set allow_post_stall=True to accept it",
+    }.get(k, f"lifting line: status {k} (not set by the lifting line)") for k in range(POST_STALL + 1))
 
 
 def _unit(v):
@@ -174,7 +178,8 @@ class LiftingLineSolution(eqx.Module):
         loads: the `AeroLoads` (valid only where `result == SUCCESS`).
         circulation: tuple of (ns,) bound circulation per surface, m^2/s.
         alpha_local: tuple of (ns,) local angle of attack at the control points, rad.
-        result: int status, SUCCESS (0), MAX_ITERATIONS (1), NONFINITE (2), POST_STALL (3).
+        result: int status (`jaxwing._status.Status`), SUCCESS (0), MAX_ITERATIONS (1),
+            NONFINITE (2), POST_STALL (8).
         iterations: Newton iterations taken.
         residual: max |scaled residual| at the returned circulation (lift-coefficient
             units).

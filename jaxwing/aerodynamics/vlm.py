@@ -28,6 +28,15 @@ without shocks: M >= 1 is refused always, M > `max_mach` (default 0.85) is refus
 because the linear theory is no longer trustworthy (transonic flow); the dAEDalus
 thesis (section 2.3.1) quotes good accuracy up to M = 0.7.
 
+Angle of attack: the lattice is linear potential flow with no stall model (its lift
+grows as sin alpha for ever: CL 5.8 at 80 deg on an AR-10 wing, where a real wing has
+stalled near 15 deg). |alpha| above `max_alpha` (default 45 deg, the limit beyond
+which the coupled trim counts a target as out of reach) is beyond the method's
+validity: `solve` and `__call__` refuse it (`throw=True`, the default) or report it
+as `VLMSolution.result` = `Status.beyond_validity` (`throw=False`; the coupled solve
+reports it in its own status). Below it the lift is still the linear theory's: the
+lifting line's airfoil model carries stall (`jaxwing.aerodynamics.lifting_line`).
+
 Mirror images (`SurfaceMesh.symmetric`): the velocity of the mirror image of a vortex
 system at a point P is R v(R P), R = diag(1, -1, 1), for a symmetric flow. The half
 model therefore only represents symmetric flight states (no sideslip, no roll or yaw
@@ -70,6 +79,7 @@ from jaxwing._checks import (
     JaxwingInputError, check_finite, check_positive, check_range, check_shape, leading_message, run_time_check,
 )
 from jaxwing._lapack import one_at_a_time
+from jaxwing._status import BEYOND_VALIDITY, SUCCESSFUL
 from jaxwing.aerodynamics import native, vlm_kernels
 from jaxwing.aerodynamics.interface import (
     AeroLoads,
@@ -354,6 +364,9 @@ class VLMSolution(eqx.Module):
         induced_velocity: tuple of (nc, ns, 3) velocities induced at the bound midpoints,
             m/s (the self-induction of each bound segment excluded).
         residual: max |A gamma - rhs| / max |rhs| of the linear solve (a check on the LU).
+        result: int status (`jaxwing._status.Status`): 0, or 7 (`BEYOND_VALIDITY`) where
+            |flight.alpha| > `VortexLattice.max_alpha` (the loads are then the linear
+            theory's extrapolation, see the module docstring).
     """
 
     loads: AeroLoads
@@ -361,6 +374,7 @@ class VLMSolution(eqx.Module):
     geometry: tuple
     induced_velocity: tuple
     residual: Float[Array, ""]
+    result: Int[Array, ""] = eqx.field(default_factory=lambda: jnp.asarray(SUCCESSFUL))
 
 
 class Influence(eqx.Module):
@@ -500,6 +514,8 @@ class VortexLattice(eqx.Module):
             available and the lattice has at least `native.AUTO_MIN_PAIRS`
             point-filament pairs and its derivative coefficients fit in
             `native.AUTO_MAX_BYTES` (about 5000 panels), else jax. Static.
+        max_alpha: |flight.alpha| above this (rad; default 45 deg) is beyond the
+            method's validity (no stall model: see the module docstring). Static.
     """
 
     core_radius: Float[Array, ""] = eqx.field(default=1e-6, converter=lambda x: jnp.asarray(x, float))
@@ -508,6 +524,7 @@ class VortexLattice(eqx.Module):
     near_field_induced: bool = eqx.field(static=True, default=True)
     max_mach: float = eqx.field(static=True, default=0.85)
     kernels: str = eqx.field(static=True, default="auto")
+    max_alpha: float = eqx.field(static=True, default=float(np.deg2rad(45.0)))
 
     def __check_init__(self):
         if self.wake not in ("freestream", "body"):
@@ -516,6 +533,8 @@ class VortexLattice(eqx.Module):
             raise JaxwingInputError(f"chunk_size: must be a positive int, got {self.chunk_size!r}")
         if not 0.0 < self.max_mach < 1.0:
             raise JaxwingInputError(f"max_mach: must lie in (0, 1), got {self.max_mach!r}")
+        if not (isinstance(self.max_alpha, (int, float)) and 0.0 < self.max_alpha <= np.pi / 2):
+            raise JaxwingInputError(f"max_alpha: must lie in (0, pi/2] rad, got {self.max_alpha!r}")
         if self.kernels not in ("auto", "native", "jax"):
             raise JaxwingInputError(f"kernels: must be 'auto', 'native' or 'jax', got {self.kernels!r}")
         if self.kernels == "native" and not native.available():
@@ -523,13 +542,18 @@ class VortexLattice(eqx.Module):
                                     "(CPU backend and a C++ compiler needed; see jaxwing.aerodynamics.native)")
 
     def __call__(self, meshes, flight: FlightState, reference: Reference,
-                 influence: Influence | None = None, *, validate: bool = True) -> AeroLoads:
-        return self.solve(meshes, flight, reference, influence, validate=validate).loads
+                 influence: Influence | None = None, *, validate: bool = True, throw: bool = True) -> AeroLoads:
+        return self.solve(meshes, flight, reference, influence, validate=validate, throw=throw).loads
 
     @leading_message()
     def solve(self, meshes, flight: FlightState, reference: Reference,
-              influence: Influence | None = None, *, validate: bool = True) -> VLMSolution:
+              influence: Influence | None = None, *, validate: bool = True, throw: bool = True) -> VLMSolution:
         """Validate the inputs and solve; see `VLMSolution`.
+
+        `throw` (with `validate`): refuse |flight.alpha| > `max_alpha`, beyond the
+        method's validity (a `JaxwingInputError`, or under a JAX transformation a run-time
+        error); with `throw=False` the solution is returned with `result` =
+        `BEYOND_VALIDITY` (7) instead. `result` is set either way.
 
         With `influence=None` the influence matrices are assembled on `meshes`. With an
         `Influence` (from `VortexLattice.influence` on a reference geometry, e.g. the jig
@@ -545,6 +569,8 @@ class VortexLattice(eqx.Module):
         meshes = tuple(meshes) if isinstance(meshes, (tuple, list)) else (meshes,)
         if validate:
             meshes, flight, reference = _validate(self, meshes, flight, reference)
+            if throw:
+                flight = _check_alpha(self, flight)
         if influence is None:
             sol = _solve(self, meshes, flight, reference)
         elif isinstance(influence, Assembled):
@@ -560,6 +586,7 @@ class VortexLattice(eqx.Module):
             if validate:
                 influence = _check_influence(self, influence, meshes, flight)
             sol = _solve_frozen(self, meshes, flight, reference, influence)
+        sol = eqx.tree_at(lambda s: s.result, sol, validity_status(self, flight))
         return _check_solution(sol) if validate else sol
 
     def influence(self, meshes, flight: FlightState, *, reference: Reference | None = None,
@@ -594,6 +621,28 @@ class VortexLattice(eqx.Module):
 
 
 _SINGULAR = "VortexLattice: singular influence matrix (degenerate or overlapping panels?)"
+
+
+def validity_status(method: VortexLattice, flight: FlightState) -> Int[Array, ""]:
+    """`BEYOND_VALIDITY` where |flight.alpha| > `method.max_alpha`, else `SUCCESSFUL`."""
+    return jnp.where(jnp.abs(flight.alpha) > method.max_alpha, BEYOND_VALIDITY, SUCCESSFUL)
+
+
+def _beyond_alpha_message(method: VortexLattice) -> str:
+    return (f"flight.alpha: |alpha| above max_alpha = {np.rad2deg(method.max_alpha):g} deg is beyond the "
+            "validity of the vortex lattice (linear potential flow, no stall model; pass throw=False for the "
+            "solution with result = BEYOND_VALIDITY, or use the lifting line with a stall model)")
+
+
+def _check_alpha(method: VortexLattice, flight: FlightState) -> FlightState:
+    """flight, refused where |alpha| > `method.max_alpha` (see the module docstring)."""
+    alpha = flight.alpha
+    if isinstance(alpha, jax.core.Tracer):
+        return eqx.tree_at(lambda f: f.alpha, flight,
+                           run_time_check(alpha, jnp.abs(alpha) > method.max_alpha, _beyond_alpha_message(method)))
+    if abs(float(alpha)) > method.max_alpha:
+        raise JaxwingInputError(f"{_beyond_alpha_message(method)}, got {np.rad2deg(float(alpha)):g} deg")
+    return flight
 
 
 def _check_solution(sol: VLMSolution) -> VLMSolution:

@@ -120,8 +120,10 @@ divergence the Newton finds the unstable, spurious equilibrium or runs away; a s
 equilibrium on a branch past the jig's divergence, which the nonlinear beam can have, is
 judged at the jig), a trim that does
 not converge with the lift curve falling or |alpha| > 45 deg is `TRIM_UNREACHABLE`,
-and non-convergence `MAX_STEPS_REACHED`, each with the iterations, residual, alpha and
-state reached.
+non-convergence `MAX_STEPS_REACHED`, and a converged state of the VLM at |alpha| above
+its `max_alpha` (45 deg by default: linear potential flow, no stall model)
+`BEYOND_VALIDITY`, each with the iterations, residual, alpha and state reached. The
+codes are jaxwing's one status enumeration (`jaxwing._status.Status`).
 """
 
 from __future__ import annotations
@@ -136,6 +138,17 @@ from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive
 from jaxwing._lapack import one_at_a_time
+from jaxwing._status import (  # noqa: F401  (re-exported: the coupled solve's status codes)
+    ABOVE_DIVERGENCE,
+    BEYOND_VALIDITY,
+    MAX_STEPS_REACHED,
+    NONFINITE,
+    POST_STALL,
+    SINGULAR,
+    SUCCESSFUL,
+    TRIM_UNREACHABLE,
+    WALLS_DO_NOT_FIT,
+)
 from jaxwing.aerodynamics.interface import AeroLoads, FlightState, Reference, SurfaceMesh
 from jaxwing.aerodynamics.vlm import (
     Assembled,
@@ -148,13 +161,15 @@ from jaxwing.aerodynamics.vlm import (
     linearised_wash_residual,
     lu_factor,
     lu_solve,
+    validity_status,
 )
 from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, deform_stations, nodal_loads, station_loads, station_states
 from jaxwing.structures.loads import Loads, dead_loads, follower_loads
 from jaxwing.structures.model import BeamModel
 from jaxwing.structures.solve import _element_tangents, internal_forces
 
-SUCCESSFUL, MAX_STEPS_REACHED, NONFINITE, SINGULAR, ABOVE_DIVERGENCE, TRIM_UNREACHABLE = 0, 1, 2, 3, 4, 5
+# The status codes: jaxwing's one enumeration (`jaxwing._status.Status`); 6 is the
+# design's WALLS_DO_NOT_FIT, 8 the lifting line's POST_STALL.
 RESULT_MESSAGES = (
     "",
     "jaxwing.coupling: the aeroelastic iteration did not converge within max_steps "
@@ -170,7 +185,13 @@ RESULT_MESSAGES = (
     "jaxwing.coupling: the trim target is out of reach: the lift curve of the deformed wing "
     "does not reach it (dL/dalpha <= 0 or |alpha| > 45 deg at the state reached; call with "
     "throw=False to inspect alpha and loads)",
+    "jaxwing.design: the walls are thicker than the wingbox (not set by the coupled solve)",
+    "jaxwing.coupling: converged, but beyond the aerodynamic method's validity: |alpha| above the "
+    "VortexLattice's max_alpha (linear potential flow, no stall model; call with throw=False to "
+    "inspect alpha and the state, or use the lifting line with a stall model)",
+    "lifting line: converged with strips beyond the section c_l maximum (not set by the coupled solve)",
 )
+assert len(RESULT_MESSAGES) == POST_STALL + 1
 
 
 class AeroelasticError(RuntimeError):
@@ -296,8 +317,10 @@ class AeroelasticSolution(eqx.Module):
             positive, solved with `roll_inertia`; 0 otherwise.
         loads: `AeroLoads` on the deformed meshes at equilibrium (at the solved p).
         meshes: tuple of deformed `SurfaceMesh`.
-        result: int status (0 success, see `RESULT_MESSAGES`: 1 not converged, 2 NaN, 3
-            singular Jacobian, 4 above divergence, 5 trim target out of reach).
+        result: int status (`jaxwing._status.Status`, messages `RESULT_MESSAGES`): 0
+            success, 1 not converged, 2 NaN, 3 singular Jacobian, 4 above divergence, 5
+            trim target out of reach, 7 converged beyond the aerodynamic method's
+            validity (the VLM at |alpha| > `VortexLattice.max_alpha`).
         num_steps: Newton (or staggered) iterations taken, all load steps.
         residual: max-norm of the scaled residual at the returned state.
         divergence_pressure: divergence dynamic pressure q_D of the system linearised
@@ -1263,6 +1286,9 @@ def _solve_jit(model, aero, flight, dead, lift_target, alpha0, q0, solver, throw
         slope = JK[0][a, a] * jnp.sign(lt)
         lost = (status != SUCCESSFUL) & (status != ABOVE_DIVERGENCE) & ((slope <= 0) | (jnp.abs(x[a]) > jnp.pi / 4))
         status = jnp.where(lost, TRIM_UNREACHABLE, status)
+    if _is_vlm(aero):  # a converged state beyond the lattice's validity (|alpha| > max_alpha)
+        beyond = validity_status(aero, _aero_state(x, static, flight)[1]) == BEYOND_VALIDITY
+        status = jnp.where((status == SUCCESSFUL) & beyond, BEYOND_VALIDITY, status)
     if throw:
         x = eqx.branched_error_if(x, status != SUCCESSFUL, status, RESULT_MESSAGES)
     q, fl = _aero_state(x, static, flight)
