@@ -41,6 +41,7 @@ import pickle
 import sys
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 
 import equinox as eqx
@@ -188,10 +189,13 @@ def _module_source(fun) -> str:
 def _key(fun, options, treedef, avals, static) -> str:
     import jaxlib
 
+    from jaxwing.aerodynamics import native
+
     device = jax.devices()[0]
     parts = [
         _FORMAT, _sources(), jax.__version__, jaxlib.__version__, eqx.__version__,
         str(jax.config.jax_enable_x64), device.platform, getattr(device, "device_kind", ""),
+        f"native={native.available()}",  # the traced programs call the native kernels where available
         f"{fun.__module__}.{fun.__qualname__}", _module_source(fun), repr(sorted(options.items())),
         str(treedef), repr(avals), str(jax.tree.structure(static)), repr(jax.tree.leaves(static)),
     ]
@@ -205,6 +209,9 @@ def _load_or_export(fun, options, treedef, avals, static):
         stats["unsupported"] += 1
         return _UNSUPPORTED
     try:
+        from jaxwing.aerodynamics import native
+
+        native.available()  # registers the kernels' custom calls, which a loaded program may call
         loaded = None
         if path.exists():
             try:
@@ -218,11 +225,14 @@ def _load_or_export(fun, options, treedef, avals, static):
             stats["exported"] += 1
         exported, out_tree, out_static = loaded
         compiled = jax.jit(exported.call).lower(*avals).compile(compiler_options=options or None)
-    except Exception:  # noqa: BLE001  (anything that does not export runs as before)
+    except Exception as e:  # noqa: BLE001  (anything that does not export runs as before)
         stats["unsupported"] += 1
         # Remembered, so that later processes do not trace it once more only to fail
         # again (a host callback fails at serialisation, after tracing and lowering).
         marker.touch()
+        warnings.warn(f"jaxwing: the program cache does not keep {fun.__module__}.{fun.__qualname__} "
+                      f"(it runs traced each process): {type(e).__name__}: {str(e).splitlines()[0][:300]}",
+                      stacklevel=3)
         return _UNSUPPORTED
     return _Program(compiled, out_tree, out_static)
 
@@ -237,7 +247,12 @@ def _export(fun, treedef, avals, static):
         found["static"] = out_static
         return out_leaves
 
-    exported = jax.export.export(jax.jit(flat))(*avals)
+    from jaxwing.aerodynamics import native
+
+    # the native kernels' custom calls are jaxwing's own: keyed by the sources and by
+    # whether the kernels are available (`_key`), and registered before a load compiles
+    disabled = [jax.export.DisabledSafetyCheck.custom_call(name) for name in native.custom_call_targets()]
+    exported = jax.export.export(jax.jit(flat), disabled_checks=disabled)(*avals)
     return exported, found["tree"], found["static"]
 
 

@@ -234,3 +234,63 @@ def test_import_shortens_openblas_spin_unless_the_user_set_it(given):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout.split()
     assert out[0] == (given or "4")
     assert out[1] == "False"  # not yet loaded at import: the setting takes effect
+
+
+def test_lapack_workaround_is_gated_on_the_jaxlib_version(monkeypatch):
+    """`jaxwing._lapack` maps a vmapped LAPACK call one matrix at a time only on the
+    jaxlibs whose batched kernels can deadlock (before 0.11.1); elsewhere jax batches it.
+    Either way `one_at_a_time(fn)` gives fn's values under vmap, and no derivative."""
+    import re
+
+    from jaxwing import _lapack
+
+    assert _lapack.batched_lapack_can_hang("0.10.2") and _lapack.batched_lapack_can_hang("0.11.0")
+    assert not _lapack.batched_lapack_can_hang("0.11.1") and not _lapack.batched_lapack_can_hang("0.12.0.dev20260101")
+    As = jnp.asarray(np.stack([np.eye(3) * 2.0, -np.eye(3), np.diag([1.0, -2.0, 3.0])]))
+    for gated in (True, False):
+        monkeypatch.setattr(_lapack, "BATCHED_LAPACK_CAN_HANG", gated)
+        sign = _lapack.one_at_a_time(lambda A: jnp.linalg.slogdet(A)[0])
+        batched = jax.jit(jax.vmap(sign))
+        dims = re.findall(r"custom_call @lapack_dgetrf_ffi.*?num_batch_dims = \"(\d+)\"", batched.lower(As).as_text())
+        assert dims and all(d == ("0" if gated else "1") for d in dims)
+        np.testing.assert_array_equal(batched(As), [1.0, -1.0, -1.0])
+        logdet = _lapack.one_at_a_time(lambda A: jnp.linalg.slogdet(A)[1])  # d/dA = A^-T without the wrapper
+        np.testing.assert_allclose(float(logdet(As[0])), 3 * np.log(2.0), rtol=1e-15)
+        assert not np.any(np.asarray(jax.grad(logdet)(As[0])))
+
+
+def test_program_cache_keeps_programs_with_the_native_kernels(tmp_path):
+    """A design program calls jaxwing's native custom calls (the LU's pivots, the
+    lattice kernels) where they are available; `jax.export` refuses custom calls it
+    does not know unless told, and the cache once kept nothing but `.unsupported`
+    markers (issue 31 item 11). A program with the VLM's LU (`vlm.lu_factor`, whose
+    permutation is the native `jaxwing_pivots_to_permutation`) exports in one process
+    and loads in the next, with the same values and no warning."""
+    import subprocess
+    import sys
+    import textwrap
+
+    (tmp_path / "lu_mod.py").write_text(textwrap.dedent("""
+        import sys, warnings
+        warnings.simplefilter("error")
+        import jax.numpy as jnp
+        import jaxwing
+        from jaxwing import _program_cache as pc
+        from jaxwing.aerodynamics import native
+        from jaxwing.aerodynamics.vlm import lu_factor, lu_solve
+
+        def solve(A, b):
+            return lu_solve(lu_factor(A), b)
+
+        pc.enable(sys.argv[1], packages=("lu_mod", "__main__"))
+        A = jnp.asarray([[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 2.0, 5.0]])
+        x = jaxwing.design_jit(solve)(A, jnp.asarray([1.0, 2.0, 3.0]))
+        print(repr(float(x[1])), pc.stats["exported"], pc.stats["loaded"], pc.stats["unsupported"], native.available())
+    """))
+    runs = [subprocess.run([sys.executable, str(tmp_path / "lu_mod.py"), str(tmp_path / "cache")],
+                           capture_output=True, text=True, timeout=300, cwd=tmp_path) for _ in range(2)]
+    assert [r.returncode for r in runs] == [0, 0], runs[0].stderr[-2000:] + runs[1].stderr[-2000:]
+    (x1, *first), (x2, *second) = (r.stdout.split() for r in runs)
+    assert x1 == x2 and abs(float(x1) - np.linalg.solve([[4, 1, 0], [1, 3, 1], [0, 2, 5]], [1, 2, 3])[1]) < 1e-14
+    assert first[:3] == ["1", "0", "0"] and second[:3] == ["0", "1", "0"]
+    assert not list((tmp_path / "cache").glob("*.unsupported"))

@@ -15,6 +15,7 @@ import pytest
 from conftest import richardson_fd
 
 from jaxwing._checks import JaxwingInputError
+from jaxwing._lapack import BATCHED_LAPACK_CAN_HANG
 from jaxwing.aerodynamics.airfoil import LinearAirfoil
 from jaxwing.aerodynamics.interface import Reference, flight_state
 from jaxwing.aerodynamics.lifting_line import LiftingLine
@@ -463,7 +464,8 @@ def test_vmapped_solves_equal_single_ones_and_call_no_batched_lapack():
     text = batched.lower(targets).as_text()
     calls = re.findall(r"custom_call @(lapack_\w+).*?num_batch_dims = \"(\d+)\"", text)
     assert {name for name, _ in calls} >= {"lapack_dgetrf_ffi", "lapack_dtrsm_ffi", "lapack_dgeev_ffi"}
-    assert all(b == "0" for _, b in calls), sorted(set(calls))
+    if BATCHED_LAPACK_CAN_HANG:  # this jaxlib: jaxwing._lapack maps the batch
+        assert all(b == "0" for _, b in calls), sorted(set(calls))
     q, alpha, q_div, result = batched(targets)
     for i, target in enumerate(targets):
         qi, ai, di, ri = solve(target)

@@ -331,6 +331,7 @@ def test_lu_factor_and_solve_against_numpy_and_under_vmap():
     alone it stays one multi-column triangular solve."""
     import re
 
+    from jaxwing._lapack import BATCHED_LAPACK_CAN_HANG
     from jaxwing.aerodynamics.vlm import lu_factor, lu_solve
 
     rng = np.random.default_rng(3)
@@ -347,7 +348,9 @@ def test_lu_factor_and_solve_against_numpy_and_under_vmap():
     bs = jnp.asarray(np.stack([b, -b, 2 * b]))
     batched = jax.jit(jax.vmap(lambda M, v: lu_solve(lu_factor(M), v)))
     calls = re.findall(r"custom_call @(lapack_\w+).*?num_batch_dims = \"(\d+)\"", batched.lower(As, bs).as_text())
-    assert calls and all(n == "0" for _, n in calls)
+    assert calls
+    if BATCHED_LAPACK_CAN_HANG:  # this jaxlib: jaxwing._lapack maps the batch
+        assert all(n == "0" for _, n in calls)
     np.testing.assert_allclose(batched(As, bs), np.linalg.solve(np.asarray(As), np.asarray(bs)[..., None])[..., 0],
                                rtol=1e-13)
     rhs_only = jax.jit(jax.vmap(lambda v: lu_solve(F, v))).lower(bs).as_text()

@@ -125,6 +125,12 @@ def available() -> bool:
     return _load()
 
 
+def custom_call_targets() -> tuple[str, ...]:
+    """The names of the native kernels' XLA custom calls (for `jax.export`, which
+    refuses custom calls it does not know unless told; `jaxwing._program_cache`)."""
+    return tuple(_TARGETS)
+
+
 # ------------------------------------------------------------------------------ wash
 
 

@@ -78,7 +78,7 @@ from jaxtyping import Array, Float, Int
 from jaxwing._checks import (
     JaxwingInputError, check_finite, check_positive, check_range, check_shape, leading_message, run_time_check,
 )
-from jaxwing._lapack import one_at_a_time
+from jaxwing._lapack import BATCHED_LAPACK_CAN_HANG, one_at_a_time
 from jaxwing._status import BEYOND_VALIDITY, SUCCESSFUL
 from jaxwing.aerodynamics import native, vlm_kernels
 from jaxwing.aerodynamics.interface import (
@@ -1202,7 +1202,8 @@ def _lu_solve_values(lu, perm, B, trans: bool):
 
 def _solver(trans: bool):
     """`_lu_solve_values` whose vmap over the factors goes one system at a time (as
-    `jaxwing._lapack.one_at_a_time`), and over B alone folds the batch into columns."""
+    `jaxwing._lapack.one_at_a_time`, where `BATCHED_LAPACK_CAN_HANG`), and over B alone
+    folds the batch into columns."""
 
     @jax.custom_batching.custom_vmap
     def solve(lu, perm, B):
@@ -1216,7 +1217,10 @@ def _solver(trans: bool):
             X = solve(lu, perm, jnp.moveaxis(B, 0, 1).reshape(n, axis_size * k))
             return jnp.moveaxis(X.reshape(n, axis_size, k), 1, 0), True
         full = lambda a, batched: a if batched else jnp.broadcast_to(a, (axis_size,) + a.shape)  # noqa: E731
-        return jax.lax.map(lambda a: solve(*a), (full(lu, lu_b), full(perm, perm_b), full(B, B_b))), True
+        args = (full(lu, lu_b), full(perm, perm_b), full(B, B_b))
+        if not BATCHED_LAPACK_CAN_HANG:  # this jaxlib's batched kernels are safe
+            return jax.vmap(lambda *a: _lu_solve_values(*a, trans))(*args), True
+        return jax.lax.map(lambda a: solve(*a), args), True
 
     return solve
 
