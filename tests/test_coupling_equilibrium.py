@@ -15,12 +15,15 @@ import pytest
 from conftest import richardson_fd
 
 from jaxwing._checks import JaxwingInputError
+from jaxwing._lapack import BATCHED_LAPACK_CAN_HANG
 from jaxwing.aerodynamics.airfoil import LinearAirfoil
 from jaxwing.aerodynamics.interface import Reference, flight_state
 from jaxwing.aerodynamics.lifting_line import LiftingLine
 from jaxwing.aerodynamics.vlm import VortexLattice
 from jaxwing.coupling.equilibrium import (
     ABOVE_DIVERGENCE,
+    BEYOND_VALIDITY,
+    SUCCESSFUL,
     AeroelasticError,
     TRIM_UNREACHABLE,
     AeroelasticModel,
@@ -373,6 +376,21 @@ def test_unreachable_trim_target_is_reported_with_the_state_reached():
     assert np.isfinite(float(sol.alpha)) and int(sol.num_steps) > 0 and float(sol.residual) > 1e-9
 
 
+def test_converged_state_beyond_the_lattice_validity_is_reported():
+    """Issue 31 item 8: at a fixed alpha of 80 deg the VLM (no stall) loads the wing
+    with CL ~5 and the solve converges; the state is reported as BEYOND_VALIDITY (7),
+    not as a success (the same compile as the plain solve: only alpha differs), and
+    with throw=True refused with the alpha reached. At 44 deg it is a success."""
+    m = _model(1e8, 2e7)
+    steep = flight_state(V, RHO, alpha=np.deg2rad(80.0), control_deflections=[0.0])
+    sol = solve_aeroelastic(m, AERO, steep, Loads.zeros(m.structure), throw=False)
+    assert int(sol.result) == BEYOND_VALIDITY and float(sol.residual) < 1e-6 and float(sol.loads.CL) > 4.0
+    with pytest.raises(AeroelasticError, match="beyond the aerodynamic method's validity.*alpha 80.0000 deg"):
+        _solve(m, steep)
+    below = flight_state(V, RHO, alpha=np.deg2rad(44.0), control_deflections=[0.0])
+    assert int(solve_aeroelastic(m, AERO, below, Loads.zeros(m.structure), throw=False).result) == SUCCESSFUL
+
+
 def test_non_convergence_is_reported_not_returned_as_valid(q_divergence):
     # The staggered loop contracts like q / q_D (its iteration operator is K^-1 times
     # the aerodynamic stiffness): at 0.98 q_D, 200 passes gain about 0.98^200 ~ 0.02,
@@ -446,7 +464,8 @@ def test_vmapped_solves_equal_single_ones_and_call_no_batched_lapack():
     text = batched.lower(targets).as_text()
     calls = re.findall(r"custom_call @(lapack_\w+).*?num_batch_dims = \"(\d+)\"", text)
     assert {name for name, _ in calls} >= {"lapack_dgetrf_ffi", "lapack_dtrsm_ffi", "lapack_dgeev_ffi"}
-    assert all(b == "0" for _, b in calls), sorted(set(calls))
+    if BATCHED_LAPACK_CAN_HANG:  # this jaxlib: jaxwing._lapack maps the batch
+        assert all(b == "0" for _, b in calls), sorted(set(calls))
     q, alpha, q_div, result = batched(targets)
     for i, target in enumerate(targets):
         qi, ai, di, ri = solve(target)
