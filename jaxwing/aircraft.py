@@ -54,13 +54,17 @@ a partition's root chord and root twist must equal the previous tip values (as
 
 Every user error raises `JaxwingInputError` naming the file, the key path and the reason
 (unknown keys get a "did you mean" suggestion; implausible magnitudes hint at a unit
-slip such as millimetres or feet).
+slip such as millimetres or feet). Across tables (`_plausibility`, before any model is
+built): the component masses against MTOW and OEW, MZFW and MLW against MTOW, the wing
+loading, the reference area and span against the planform, control surfaces behind the
+wingbox, and the file's mesh against this machine's memory (`check_mesh_memory`).
 """
 
 from __future__ import annotations
 
 import difflib
 import math
+import os
 import sys
 from dataclasses import dataclass, field
 from importlib import resources
@@ -749,8 +753,9 @@ def _masses(d, src) -> Masses:
         t.fail("mzfw_kg", f"MZFW ({m.mzfw_kg:g} kg) exceeds MTOW ({m.mtow_kg:g} kg)")
     if m.mlw_kg > m.mtow_kg:
         t.fail("mlw_kg", f"MLW ({m.mlw_kg:g} kg) exceeds MTOW ({m.mtow_kg:g} kg)")
-    if m.oew_kg is not None and m.oew_kg > m.mzfw_kg:
-        t.fail("oew_kg", f"OEW ({m.oew_kg:g} kg) exceeds MZFW ({m.mzfw_kg:g} kg)")
+    if m.oew_kg is not None and m.oew_kg >= m.mzfw_kg:
+        t.fail("oew_kg", f"OEW ({m.oew_kg:g} kg) is not below MZFW ({m.mzfw_kg:g} kg): MZFW is OEW plus the "
+               "maximum payload")
     return m
 
 
@@ -904,7 +909,7 @@ _CASE_KEYS = (
 )  # fmt: skip
 
 
-def _user_case(d, path, src, masses: Masses, controls: dict[str, Control]) -> UserLoadCase:
+def _user_case(d, path, src, masses: Masses, controls: dict[str, Control], fuel: Fuel | None = None) -> UserLoadCase:
     t = _Table(d, path, _CASE_KEYS, src)
     if t.has("mass") == t.has("mass_kg"):
         t.fail("mass_kg", "give exactly one of 'mass_kg' and 'mass' ('mtow', 'mzfw' or 'mlw')")
@@ -923,10 +928,20 @@ def _user_case(d, path, src, masses: Masses, controls: dict[str, Control]) -> Us
         if abs(v) > lim + 1e-9:
             cd.fail(k, f"|{v:g}| deg exceeds the control's max_deflection_deg ({lim:g})")
         deflections[k] = math.radians(v)
+    mtow = masses.mtow_kg
+    if not 0.1 * mtow <= mass <= 2.0 * mtow:  # the bounds of `jaxwing analyse --weight-kg`
+        t.fail("mass_kg", f"{mass:g} kg is not within 10 % .. 200 % of the MTOW ({mtow:g} kg)")
+    wing_fuel = t.number("wing_fuel_mass_kg", 0.0, lo=0.0, hi=5e5, unit_hints=_MASS_HINTS)
+    cap = fuel.mass_kg if fuel is not None else 0.0
+    if wing_fuel > cap:
+        t.fail("wing_fuel_mass_kg", f"{wing_fuel:g} kg exceeds the wing fuel capacity ({cap:g} kg, "
+               + ("fuel.mass_kg)" if fuel is not None else "no [fuel] table)"))
+    if wing_fuel >= mass:
+        t.fail("wing_fuel_mass_kg", f"{wing_fuel:g} kg is not below the case's mass ({mass:g} kg)")
     return UserLoadCase(
         name=t.string("name"),
         mass_kg=mass,
-        wing_fuel_mass_kg=t.number("wing_fuel_mass_kg", 0.0, lo=0.0, hi=5e5, unit_hints=_MASS_HINTS),
+        wing_fuel_mass_kg=wing_fuel,
         eas_m_s=t.number("eas_m_s", None, lo=1.0, hi=450.0),
         mach=t.number("mach", None, lo=0.0, hi=0.99, strict_lo=True),
         altitude_m=t.number("altitude_m", lo=-500.0, hi=20000.0, unit_hints=_ALT_HINTS),
@@ -945,7 +960,208 @@ def _reference(d, src) -> dict[str, Any]:
     for k, v in d.items():
         if isinstance(v, bool) or not isinstance(v, (int, float, str)):
             raise JaxwingInputError(f"{src}: reference.{k}: must be a number or a string, got {v!r}")
+        if isinstance(v, float) and not math.isfinite(v):
+            # TOML's nan/inf: no published value is one; JSON cannot hold it either
+            raise JaxwingInputError(f"{src}: reference.{k}: must be finite, got {v}; leave the key out where "
+                                    "no reference value is known")
     return {k: (float(v) if isinstance(v, (int, float)) else v) for k, v in d.items()}
+
+
+# ---------------------------------------------------------------------------------------
+# Plausibility of the definition as a whole
+# ---------------------------------------------------------------------------------------
+
+
+class PlausibilityWarning(UserWarning):
+    """An input the reader lets through but doubts (the message names the key path and
+    the reason); `jaxwing` prints it as one `jaxwing: warning: ...` line."""
+
+
+#: Wing loading bounds, MTOW / reference area, kg/m^2. Typical take-off wing loadings
+#: (Raymer, Aircraft Design: A Conceptual Approach, Table 5.5) run from 29 kg/m^2
+#: (sailplanes) to ~590 kg/m^2 (jet transports); the extremes of flying aircraft are
+#: about 3.5 kg/m^2 (the MIT Daedalus human-powered aircraft: 104 kg on 30 m^2) and
+#: ~800 kg/m^2 (B747-8: 448 t on 554 m^2). The bounds are wide on purpose: they flag
+#: only absurd inputs (masses in tonnes or a scaled MTOW on a full-size wing, an area
+#: in mm^2 or cm^2), never an unusual aircraft.
+WING_LOADING_BOUNDS_KG_M2 = (1.0, 1500.0)
+#: The reference area over the projected area of the sized wing may lie within this
+#: factor either way. Reference-area conventions (gross or trapezoidal, with or without
+#: the fuselage carry-through; a box wing referenced to one of its wings) differ from
+#: the projected area by tens of percent, up to a factor 2; beyond that the file has a
+#: unit slip (ft^2 is 10.8 m^2) or a half-wing area on another aircraft's planform.
+REFERENCE_AREA_FACTOR = 2.0
+#: The reference span over the tip-to-tip y extent of the sized wing's quarter-chord
+#: line may lie within this factor either way: span conventions (with or without
+#: fences and winglets, along the dihedral or projected) differ by ~10 %; a semi-span
+#: given as the span, or a span in feet, is a factor 2 or 3.3 off.
+REFERENCE_SPAN_FACTOR = 1.5
+#: float64 N x N matrices held at once by one coupled solve on an N-panel lattice:
+#: the induced-velocity influence (3 N^2), its near-field twin (3 N^2, `vlm.py`:
+#: "memory 2 * 3 N^2 float64"), the system matrix and its LU factors (2 N^2). A lower
+#: bound of the real need (the forward-mode tangents and the native kernels' derivative
+#: coefficients come on top), so a mesh refused by it cannot run on this machine.
+VLM_DENSE_MATRICES = 8
+
+
+def _machine_memory_bytes() -> int | None:
+    """Physical memory of this machine, bytes (None where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def full_span_panels(surfaces, n_span: int | None = None, n_chord: int | None = None) -> int:
+    """Panels N of the full-span lattice of `surfaces` (both sides of a symmetric one),
+    with the file's mesh or the mesh override of `jaxwing.design.build.with_mesh`
+    (`n_span` spanwise panels per surface side, `n_chord` chordwise)."""
+    total = 0
+    for s in surfaces:
+        ns = sum(p.n_span for p in s.partitions) if n_span is None else max(int(n_span), len(s.partitions))
+        total += (2 if s.symmetric else 1) * (s.n_chord if n_chord is None else int(n_chord)) * ns
+    return total
+
+
+def vlm_memory_bytes(n_panels: int) -> int:
+    """Estimated memory of the dense VLM matrices of one coupled solve on `n_panels`
+    panels, bytes: `VLM_DENSE_MATRICES` N^2 float64 (a lower bound, see there)."""
+    return VLM_DENSE_MATRICES * 8 * int(n_panels) ** 2
+
+
+def check_mesh_memory(aircraft_or_surfaces, n_span: int | None = None, n_chord: int | None = None, *,
+                      where: str = "mesh", memory_bytes: int | None = None) -> int:
+    """Refuse (`JaxwingInputError`, naming `where`, the panels and the estimate) a mesh
+    whose dense VLM matrices (`vlm_memory_bytes` of the full-span lattice) exceed the
+    physical memory of this machine (or `memory_bytes`): such a solve swaps and never
+    ends. Returns the estimate, bytes. Checked by the file reader on the file's own mesh
+    and by `jaxwing design/analyse` on the mesh they build (`--n-span`)."""
+    surfaces = getattr(aircraft_or_surfaces, "surfaces", aircraft_or_surfaces)
+    n = full_span_panels(surfaces, n_span, n_chord)
+    need = vlm_memory_bytes(n)
+    have = _machine_memory_bytes() if memory_bytes is None else memory_bytes
+    if have is not None and need > have:
+        raise JaxwingInputError(
+            f"{where}: {n} panels on the full-span lattice need at least {need / 2**30:.1f} GiB for the VLM's "
+            f"dense matrices ({VLM_DENSE_MATRICES} x N^2 float64), more than this machine's "
+            f"{have / 2**30:.1f} GiB of memory; use fewer spanwise or chordwise panels")
+    return need
+
+
+def _items_kg(items) -> float:
+    """Mass of engines or gear, kg, both sides of the mirrored ones."""
+    return sum(i.mass_kg * (2 if i.symmetric else 1) for i in items)
+
+
+def _sized_wing(surfaces) -> Surface:
+    """The surface the design sizes (`jaxwing.design.build`): the first symmetric one."""
+    return next((s for s in surfaces if s.symmetric), surfaces[0])
+
+
+def _plausibility(ac: Aircraft, src: str) -> None:
+    """Checks across tables that each table's own bounds cannot make, every one named
+    by key path and reason (`JaxwingInputError`; `PlausibilityWarning` where noted):
+
+    * masses: each of engines, landing gear, wing fuel capacity and fixed secondary
+      structure, both sides, below MTOW; engines + gear + secondary structure (parts of
+      the empty aircraft) below OEW (MZFW without OEW); those and the wing fuel
+      together below MTOW. Consistency bounds, not statistics: any aircraft meets them.
+    * wing loading MTOW / S_ref within `WING_LOADING_BOUNDS_KG_M2`;
+    * reference area and span against the sized wing's planform within
+      `REFERENCE_AREA_FACTOR` and `REFERENCE_SPAN_FACTOR`;
+    * control surfaces behind the wingbox: the hinge line at or aft of the rear spar
+      over the control's span (else the deflected part overlaps the box, and its
+      effectiveness counts chord the box occupies). An error for a control that design
+      or load cases deflect (antisymmetric ones: the roll cases; those named in
+      [[load_cases]]), a `PlausibilityWarning` for the others;
+    * the file's mesh against memory (`check_mesh_memory`).
+    """
+    import warnings
+
+    m = ac.masses
+    mtow = m.mtow_kg
+
+    def fail(path, reason):
+        raise JaxwingInputError(f"{src}: {path}: {reason}")
+
+    def below_mtow(path, what, kg):
+        if kg >= mtow:
+            fail(path, f"{what} {kg:g} kg is not below MTOW (masses.mtow_kg = {mtow:g} kg): a part cannot "
+                       "outweigh the aircraft (a unit slip?)")
+
+    for kind, items in (("engines", ac.engines), ("landing_gear", ac.landing_gear)):
+        for i, it in enumerate(items):
+            n = 2 if it.symmetric else 1
+            below_mtow(f"{kind}[{i}].mass_kg", f"{it.name!r}, {n} x {it.mass_kg:g} kg =", n * it.mass_kg)
+        if len(items) > 1:
+            below_mtow(kind, f"all {kind.replace('_', ' ')} together,", _items_kg(items))
+    if ac.fuel is not None:
+        below_mtow("fuel.mass_kg", "the wing fuel capacity", ac.fuel.mass_kg)
+    sec = m.secondary_structure_mass_kg or 0.0
+    if m.secondary_structure_mass_kg is not None:
+        below_mtow("masses.secondary_structure_mass_kg", "the secondary wing structure", sec)
+    eng, gear = _items_kg(ac.engines), _items_kg(ac.landing_gear)
+    dry = eng + gear + sec
+    empty, empty_key = (m.oew_kg, "OEW (masses.oew_kg") if m.oew_kg is not None else (m.mzfw_kg, "MZFW (masses.mzfw_kg")
+    parts = f"engines {eng:g} + landing gear {gear:g} + secondary structure {sec:g} = {dry:g} kg"
+    if dry >= empty:
+        fail("engines, landing_gear, masses.secondary_structure_mass_kg",
+             f"{parts} is not below {empty_key} = {empty:g} kg), of which they are a part")
+    if ac.fuel is not None and dry + ac.fuel.mass_kg >= mtow:
+        fail("fuel.mass_kg", f"{parts} and the wing fuel capacity {ac.fuel.mass_kg:g} kg together are not below "
+                             f"MTOW (masses.mtow_kg = {mtow:g} kg)")
+
+    ref = ac.aero_reference
+    lo, hi = WING_LOADING_BOUNDS_KG_M2
+    w = mtow / ref.area_m2
+    if not lo <= w <= hi:
+        fail("masses.mtow_kg", f"MTOW {mtow:g} kg on the reference area {ref.area_m2:g} m^2 (aero_reference.area_m2) "
+                               f"is a wing loading of {w:.3g} kg/m^2, outside [{lo:g}, {hi:g}] kg/m^2, the range of "
+                               "flying aircraft (sailplanes ~30, jet transports ~600): masses and geometry do not "
+                               "belong to one aircraft")
+    wing = _sized_wing(ac.surfaces)
+    area = wing.projected_area_m2
+    f = REFERENCE_AREA_FACTOR
+    if area > 0 and not area / f <= ref.area_m2 <= area * f:
+        fail("aero_reference.area_m2", f"{ref.area_m2:g} m^2 is not within a factor {f:g} of the projected area of "
+                                       f"surface {wing.name!r}, {area:.4g} m^2 (a unit slip, or another planform?)")
+    y0, y1 = wing.y_range_m
+    span = 2.0 * max(abs(y0), abs(y1)) if wing.symmetric else y1 - y0
+    f = REFERENCE_SPAN_FACTOR
+    if span > 0 and not span / f <= ref.span_m <= span * f:
+        fail("aero_reference.span_m", f"{ref.span_m:g} m is not within a factor {f:g} of the tip-to-tip span of "
+                                      f"surface {wing.name!r}, {span:.4g} m (a semi-span, or a unit slip?)")
+
+    deflected = {n for c in ac.load_cases for n in c.control_deflections_rad}
+    for si, s in enumerate(ac.surfaces):
+        for ci, c in enumerate(s.controls):
+            rs = _rear_spar_max(s, c.eta_start, c.eta_end)
+            if c.hinge < rs - 1e-9:
+                why = ("the roll cases deflect it" if c.antisymmetric else
+                       "a [[load_cases]] entry deflects it" if c.name in deflected else None)
+                msg = (f"{src}: surfaces[{si}].controls[{ci}].hinge: control {c.name!r} is hinged at {c.hinge:g} "
+                       f"of the chord, ahead of the rear spar (up to {rs:g} of the chord over eta "
+                       f"{c.eta_start:g}..{c.eta_end:g}): a control surface lies behind the wingbox")
+                if why is not None:
+                    raise JaxwingInputError(f"{msg}, and {why}")
+                warnings.warn(f"{msg}; its deflection would be modelled on chord that the box occupies",
+                              PlausibilityWarning, stacklevel=3)
+    check_mesh_memory(ac.surfaces, where=f"{src}: surfaces (n_span x n_chord)")
+
+
+def _rear_spar_max(s: Surface, eta0: float, eta1: float) -> float:
+    """Largest rear-spar chord fraction of surface `s` between span fractions eta0 and
+    eta1 (linear within each partition, so the largest at an end or a partition joint)."""
+    best, s0 = -math.inf, 0.0
+    for p in s.partitions:
+        a, b = s0 / s.span_m, (s0 + p.span_m) / s.span_m
+        lo, hi = max(a, eta0), min(b, eta1)
+        if lo <= hi:
+            for e in (lo, hi):
+                f = (e - a) / (b - a)
+                best = max(best, p.rear_spar[0] + f * (p.rear_spar[1] - p.rear_spar[0]))
+        s0 += p.span_m
+    return best
 
 
 _TOP_KEYS = (
@@ -983,7 +1199,7 @@ def parse_aircraft(data: dict, source: str = "<definition>") -> Aircraft:
     )
     fuel_d = top.table("fuel", None)
     fuel = None if fuel_d is None else _fuel(fuel_d, source, by_name)
-    return Aircraft(
+    ac = Aircraft(
         name=head.string("name"),
         description=head.string("description", ""),
         source=source,
@@ -998,11 +1214,13 @@ def parse_aircraft(data: dict, source: str = "<definition>") -> Aircraft:
         joints=tuple(_joint(j, f"joints[{i}]", source, by_name) for i, j in enumerate(top.tables("joints"))),
         critical_cases=_critical(top.table("critical_cases", None), source),
         load_cases=tuple(
-            _user_case(c, f"load_cases[{i}]", source, masses, controls) for i, c in enumerate(top.tables("load_cases"))
+            _user_case(c, f"load_cases[{i}]", source, masses, controls, fuel) for i, c in enumerate(top.tables("load_cases"))
         ),
         reference=_reference(top.table("reference", None), source),
         fuselage=_fuselage(top.table("fuselage", None), source),
     )
+    _plausibility(ac, source)
+    return ac
 
 
 def loads_aircraft(text: str, source: str = "<string>") -> Aircraft:

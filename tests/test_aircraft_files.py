@@ -358,3 +358,135 @@ def test_unreadable_definition_files_name_the_path_and_the_reason(tmp_path):
     good = tmp_path / "good.toml"
     good.write_text(BASE, encoding="utf-8")
     assert load_aircraft(good).name == "test wing"
+
+
+# ------------------------------------------------ plausibility across tables (issue 31)
+
+def _scaled(factor):
+    """The base definition with every mass multiplied by `factor` (fractions kept)."""
+    d = base()
+    for k in ("mtow_kg", "mzfw_kg", "mlw_kg"):
+        d["masses"][k] *= factor
+    d["engines"][0]["mass_kg"] *= factor
+    d["fuel"]["mass_kg"] *= factor
+    return d
+
+
+def _with(*changes):
+    """The base definition with several (path, value) changes."""
+    d = base()
+    for path, value in changes:
+        node = d
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = value
+    return d
+
+
+_AILERON = ("surfaces", 0, "controls", 0)
+_FLAP = {"name": "flap", "eta_start": 0.1, "eta_end": 0.6, "hinge": 0.62, "antisymmetric": False,
+         "max_deflection_deg": 30.0}
+
+IMPLAUSIBLE = [
+    # the issue's probes: two 99 t engines on a 60 t aircraft, a 400 t secondary
+    # structure, an MTOW of 20 kg with every mass scaled (a wing loading of 0.2 kg/m^2)
+    (_mutate(("engines", 0, "mass_kg"), 99000.0), "engines[0].mass_kg",
+     "'engine', 2 x 99000 kg = 198000 kg is not below MTOW (masses.mtow_kg = 60000 kg)"),
+    (_mutate(("masses", "secondary_structure_mass_kg"), 400000.0), "masses.secondary_structure_mass_kg",
+     "the secondary wing structure 400000 kg is not below MTOW"),
+    (_scaled(20.0 / 60000.0), "masses.mtow_kg", "is a wing loading of 0.2 kg/m^2, outside [1, 1500]"),
+    # the aircraft's masses ten times too large for this wing
+    (_with((("masses", "mtow_kg"), 6e5), (("masses", "mzfw_kg"), 5e5), (("masses", "mlw_kg"), 5.5e5)),
+     "masses.mtow_kg", "is a wing loading of 6e+03 kg/m^2"),
+    # each part below MTOW, but together more than the empty aircraft (here MZFW: no OEW)
+    (_mutate(("engines", 0, "mass_kg"), 26000.0), "engines, landing_gear, masses.secondary_structure_mass_kg",
+     "engines 52000 + landing gear 0 + secondary structure 0 = 52000 kg is not below MZFW (masses.mzfw_kg = 50000"),
+    (_with((("masses", "oew_kg"), 30000.0), (("masses", "secondary_structure_mass_kg"), 25000.0)),
+     "engines, landing_gear", "= 31000 kg is not below OEW (masses.oew_kg = 30000 kg)"),
+    (_with((("masses", "mzfw_kg"), 59000.0), (("engines", 0, "mass_kg"), 26000.0)), "fuel.mass_kg",
+     "and the wing fuel capacity 8000 kg together are not below MTOW"),
+    (_mutate(("masses", "mlw_kg"), 61000.0), "masses.mlw_kg", "exceeds MTOW"),
+    (_mutate(("masses", "oew_kg"), 50000.0), "masses.oew_kg", "is not below MZFW (50000 kg)"),
+    # reference geometry against the planform (100.1 m^2, 29.89 m tip to tip)
+    (_mutate(("aero_reference", "area_m2"), 1076.4), "aero_reference.area_m2",
+     "1076.4 m^2 is not within a factor 2 of the projected area of surface 'wing', 100.1 m^2"),
+    (_mutate(("aero_reference", "span_m"), 15.0), "aero_reference.span_m",
+     "15 m is not within a factor 1.5 of the tip-to-tip span of surface 'wing', 29.89 m"),
+    # the aileron (eta 0.7..0.95) hinged ahead of the rear spar (0.635..0.6475 there)
+    (_mutate(_AILERON + ("hinge",), 0.64), "surfaces[0].controls[0].hinge",
+     "control 'aileron' is hinged at 0.64 of the chord, ahead of the rear spar (up to 0.6475"),
+    # a flap ahead of the spar that a user load case deflects
+    (_with((("surfaces", 0, "controls"), [base()["surfaces"][0]["controls"][0], _FLAP]),
+           (("load_cases",), [{"name": "land", "mass": "mlw", "mach": 0.3, "altitude_m": 0.0, "load_factor": 1.0,
+                               "control_deflections_deg": {"flap": 20.0}}])),
+     "surfaces[0].controls[1].hinge", "and a [[load_cases]] entry deflects it"),
+    # user load cases: a mass outside 10 % .. 200 % of MTOW, more wing fuel than the tanks hold
+    (_mutate(("load_cases",), [{"name": "x", "mass_kg": 180000.0, "mach": 0.5, "altitude_m": 0.0,
+                                "load_factor": 1.0}]), "load_cases[0].mass_kg", "not within 10 % .. 200 % of the MTOW"),
+    (_mutate(("load_cases",), [{"name": "x", "mass": "mtow", "mach": 0.5, "altitude_m": 0.0, "load_factor": 1.0,
+                                "wing_fuel_mass_kg": 9000.0}]), "load_cases[0].wing_fuel_mass_kg",
+     "9000 kg exceeds the wing fuel capacity (8000 kg, fuel.mass_kg)"),
+    # NaN in [reference] (TOML's nan) used to reach the JSON as the non-JSON token NaN
+    (_mutate(("reference",), {"actual_wing_kg": float("nan")}), "reference.actual_wing_kg", "must be finite, got nan"),
+]
+
+
+@pytest.mark.parametrize("data, where, words", IMPLAUSIBLE, ids=[b[1] + ":" + b[2][:40] for b in IMPLAUSIBLE])
+def test_implausible_definitions_name_the_key_and_the_reason(data, where, words):
+    test_user_errors_name_the_key_and_the_reason(data, where, words)
+
+
+def test_plausibility_bounds_leave_ordinary_variations_alone():
+    # a heavier but consistent aircraft, a 1.3x larger reference area, 10 % more span,
+    # a hinge just aft of the rear spar, and masses scaled to a 300 kg motor glider
+    # (a wing loading of 3 kg/m^2 on this 100 m^2 wing: above the bound of 1)
+    for d in (_with((("masses", "mtow_kg"), 90000.0), (("masses", "mlw_kg"), 80000.0)),
+              _mutate(("aero_reference", "area_m2"), 130.0), _mutate(("aero_reference", "span_m"), 33.0),
+              _mutate(_AILERON + ("hinge",), 0.65), _scaled(300.0 / 60000.0)):
+        parse_aircraft(d, "test.toml")
+
+
+def test_a_control_no_case_deflects_is_only_warned_about():
+    from jaxwing.aircraft import PlausibilityWarning
+
+    d = _mutate(("surfaces", 0, "controls"), [base()["surfaces"][0]["controls"][0], _FLAP])
+    with pytest.warns(PlausibilityWarning, match=r"test\.toml: surfaces\[0\]\.controls\[1\]\.hinge: control 'flap' "
+                                                 r"is hinged at 0\.62 of the chord, ahead of the rear spar \(up to "
+                                                 r"0\.63 of the chord over eta 0\.1\.\.0\.6\)"):
+        parse_aircraft(d, "test.toml")
+
+
+def test_of_the_builtin_files_only_the_box_wing_rudder_is_doubted():
+    # dAEDalusNXT's Boxwing_ST.xml itself puts the fin's rear spar at 0.638 of the chord
+    # and its rudder's hinge line at 1 - 0.4: the file transcribes both
+    import warnings
+
+    from jaxwing.aircraft import PlausibilityWarning
+
+    seen = {}
+    for name in FLEET:
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always", PlausibilityWarning)
+            load_aircraft(name)
+        seen[name] = [str(x.message) for x in w if issubclass(x.category, PlausibilityWarning)]
+    assert {k: len(v) for k, v in seen.items()} == {n: int(n == "box_wing") for n in FLEET}
+    assert "surfaces[1].controls[0].hinge: control 'rudder' is hinged at 0.6" in seen["box_wing"][0]
+
+
+def test_a_mesh_beyond_the_machines_memory_is_refused_with_the_estimate(monkeypatch):
+    """A 500 x 100 mesh was accepted and then hung. Its full-span lattice has
+    N = 2 x 500 x 100 = 100,000 panels: 8 N^2 float64 = 596 GiB."""
+    from jaxwing import aircraft as acm
+
+    monkeypatch.setattr(acm, "_machine_memory_bytes", lambda: 64 * 2**30)
+    d = _with((P0 + ("n_span",), 500), (("surfaces", 0, "n_chord"), 100))
+    with pytest.raises(JaxwingInputError, match=r"^test\.toml: surfaces \(n_span x n_chord\): 100000 panels on the "
+                                                r"full-span lattice need at least 596\.0 GiB .* more than this "
+                                                r"machine's 64\.0 GiB"):
+        parse_aircraft(d, "test.toml")
+    a = parse_aircraft(base(), "test.toml")  # 2 x 6 x 4 = 48 panels
+    assert acm.full_span_panels(a.surfaces) == 48 and acm.check_mesh_memory(a) == 8 * 8 * 48**2
+    # the CLI's mesh: --n-span panels per side, the file's chordwise ones
+    assert acm.full_span_panels(a.surfaces, n_span=32) == 2 * 32 * 4
+    with pytest.raises(JaxwingInputError, match=r"^--n-span 3000: 24000 panels"):
+        acm.check_mesh_memory(a, n_span=3000, where="--n-span 3000", memory_bytes=16 * 2**30)
