@@ -37,9 +37,20 @@ prints the trimmed state, tip deflection and twist, root bending moment, the lar
 stress utilisation, the divergence dynamic pressure at the flight shape and a spanwise
 table of the flight shape against the jig shape.
 
-User errors (`JaxwingInputError`: unknown aircraft, bad file, bad option, untrimmable
-case) print one line `jaxwing: error: ...` and exit with status 2, without a
-traceback; no JSON file is written then (the file is written whole, at the end).
+Output contract:
+* `--json` and `--plots` are checked before any model is built or compiled
+  (`check_destinations`: the JSON's directory exists and takes a file, the JSON is not
+  a directory, the plots directory is not a file and can be made).
+* The JSON is written whole or not at all (a temporary file renamed over it, removed
+  on any failure), at the end, before the plots; a failing plot is reported
+  (`jaxwing: error: --plots: ...`, exit status 1) and the JSON rewritten with the plots
+  that were written and `plots_reason`.
+* No NaN or infinity reaches the JSON (`json_ready`): null, and next to it the key
+  `<key>_reason` naming the key path and the value.
+* User errors (`JaxwingInputError`: unknown aircraft, bad or implausible file, bad
+  option or destination, untrimmable case; an OSError on a path) print one line
+  `jaxwing: error: ...` and exit with status 2, without a traceback; no JSON file is
+  written then. Doubtful inputs the reader lets through print `jaxwing: warning: ...`.
 """
 
 from __future__ import annotations
@@ -67,17 +78,137 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{self.prog}: {message}")
 
 
-def _write_json(path, data) -> None:
-    """Write `data` to `path` whole or not at all (temporary file, then rename)."""
-    p = Path(path)
+def _fail(option: str, reason: str):
+    raise JaxwingInputError(f"{option}: {reason}")
+
+
+def _probe_writable(directory: Path, option: str) -> None:
+    """Create and remove a file in `directory` (os.access says yes to root, and no to
+    nothing on a read-only file system): `option`'s error if that fails."""
     try:
-        text = json.dumps(data, indent=2, allow_nan=True)
-        fd, tmp = tempfile.mkstemp(prefix=".jaxwing-", suffix=".json", dir=p.parent if str(p.parent) else ".")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
+        fd, tmp = tempfile.mkstemp(prefix=".jaxwing-probe-", dir=directory)
+        os.close(fd)
+        os.unlink(tmp)
     except OSError as e:
-        raise JaxwingInputError(f"--json: cannot write {str(p)!r} ({e.strerror or e})") from None
+        _fail(option, f"cannot write in directory {str(directory)!r} ({e.strerror or e})")
+
+
+def _check_json_destination(path) -> None:
+    """--json FILE: not a directory nor a special file, in an existing writable directory."""
+    p = Path(path)
+    if p.is_dir():
+        _fail("--json", f"{str(p)!r} is a directory; give the name of the file to write, e.g. "
+                        f"{str(p / 'results.json')!r}")
+    if p.exists() and not p.is_file():
+        _fail("--json", f"{str(p)!r} exists and is not a regular file")
+    parent = Path(os.path.realpath(p)).parent
+    if not parent.is_dir():
+        _fail("--json", f"the directory {str(p.parent)!r} does not exist"
+              + (" (it is a file)" if parent.exists() else ""))
+    _probe_writable(parent, "--json")
+
+
+def _check_plots_destination(path) -> None:
+    """--plots DIR: an existing writable directory, or one that can be made in the
+    nearest existing ancestor (which must be a writable directory)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        _fail("--plots", f"{str(p)!r} is an existing file, not a directory")
+    a = p
+    while not a.exists():
+        a = a.parent
+    if not a.is_dir():
+        _fail("--plots", f"{str(a)!r} is a file, so the directory {str(p)!r} cannot be made")
+    _probe_writable(a, "--plots")
+
+
+def check_destinations(args) -> None:
+    """The output destinations of `design` / `analyse`, checked before any model is
+    built or compiled (`JaxwingInputError` naming the option and the reason)."""
+    if getattr(args, "json", None):
+        _check_json_destination(args.json)
+    if getattr(args, "plots", None):
+        _check_plots_destination(args.plots)
+    if getattr(args, "json", None) and getattr(args, "plots", None):
+        if os.path.realpath(args.json) == os.path.realpath(args.plots):
+            _fail("--json", "the same path as --plots")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _nonfinite(x: float) -> str:
+    return "NaN" if math.isnan(x) else ("+inf" if x > 0 else "-inf")
+
+
+def json_ready(data):
+    """`data` with every value JSON can hold as it is, and every NaN or infinity
+    replaced by null with a reason next to it: for `d[k]` (or an entry of the list
+    `d[k]`) the key `k + "_reason"` in the same table, naming the key path and the value
+    (`"nodes.upper_skin_m[3]: NaN is not a number ..."`). numpy and JAX scalars and
+    arrays become numbers and lists; tuples lists."""
+
+    def scalar(x):
+        if hasattr(x, "tolist") and not isinstance(x, (list, tuple, dict)):  # numpy / JAX
+            x = x.tolist()
+        return x
+
+    def clean(x, path, bad):
+        x = scalar(x)
+        if isinstance(x, dict):
+            out = {}
+            for k, v in x.items():
+                sub = f"{path}.{k}" if path else str(k)
+                here: list[str] = []
+                out[k] = clean(v, sub, here)
+                if here:
+                    shown = ", ".join(here[:5]) + (f" and {len(here) - 5} more" if len(here) > 5 else "")
+                    reason = f"{shown}: not a number JSON can hold, written as null"
+                    rk = f"{k}_reason"
+                    out[rk] = f"{x[rk]}; {reason}" if isinstance(x.get(rk), str) else reason
+            return out
+        if isinstance(x, (list, tuple)):
+            return [clean(v, f"{path}[{i}]", bad) for i, v in enumerate(x)]
+        if isinstance(x, float) and not math.isfinite(x):
+            bad.append(f"{path} = {_nonfinite(x)}")
+            return None
+        return x
+
+    top: list[str] = []
+    out = clean(data, "", top)
+    if top:  # a bare non-finite number or list at the top
+        return {"value": out, "value_reason": f"{', '.join(top)}: not a number JSON can hold, written as null"}
+    return out
+
+
+def _write_json(path, data) -> None:
+    """Write `data` (made `json_ready`: no NaN or inf) to `path` whole or not at all: a
+    temporary file in the same directory, flushed to disk, then renamed over `path`
+    (an existing symlink: over its target); the temporary file is removed on any
+    failure. OSError: `JaxwingInputError` naming --json and the reason."""
+    text = json.dumps(json_ready(data), indent=2, allow_nan=False)
+    target = Path(os.path.realpath(path))
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".jaxwing-", suffix=".json", dir=target.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # as an ordinary new file, not mkstemp's 0600
+        os.replace(tmp, target)
+        tmp = None
+    except OSError as e:
+        raise JaxwingInputError(f"--json: cannot write {str(path)!r} ({e.strerror or e})") from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
 
 
 def _plot_dir(path) -> Path:
@@ -87,6 +218,40 @@ def _plot_dir(path) -> Path:
     except OSError as e:
         raise JaxwingInputError(f"--plots: cannot create directory {str(p)!r} ({e.strerror or e})") from None
     return p
+
+
+def _write_outputs(args, results: dict | None, plot_steps) -> int:
+    """The JSON first (`results`, with --json), then the plots: `plot_steps(out_dir)`
+    yields (file name, thunk) pairs, each thunk writing one plot and returning its path.
+    A failing plot is reported (stderr, `jaxwing: error: --plots: ...`) and the others
+    still run; the JSON is then rewritten with the plots written and the failures
+    (`plots_reason`). Returns the exit status: 0, or 1 when a plot failed."""
+    if results is not None and args.plots:
+        results = dict(results, plots=[], plots_reason=f"not written yet (the plots follow the JSON, in {args.plots})")
+    if results is not None:
+        _write_json(args.json, results)
+        print(f"  wrote {args.json}")
+    if not args.plots:
+        return 0
+    written, failed = [], []
+    try:
+        out = _plot_dir(args.plots)
+        steps = list(plot_steps(out))
+    except Exception as e:  # noqa: BLE001  (the results are out: report, do not lose them)
+        steps, failed = [], [f"preparing the plots: {type(e).__name__}: {e}"]
+    for name, write in steps:
+        try:
+            written.append(str(write()))
+        except Exception as e:  # noqa: BLE001
+            failed.append(f"{name}: {type(e).__name__}: {e}")
+    print(f"  wrote {len(written)} plots to {args.plots}")
+    if results is not None:
+        _write_json(args.json, dict(results, plots=written,
+                                    plots_reason=("; ".join(failed) if failed else None)))
+    for f in failed:
+        print(f"jaxwing: error: --plots: {f}" + (f" (the results are in {args.json})" if args.json else ""),
+              file=sys.stderr)
+    return 1 if failed else 0
 
 
 def _divergence_text(q_d: float, q: float, at: str, q_dive: float | None = None,
@@ -156,25 +321,33 @@ _ROLL_WORDS = {
 }
 
 
-def _design_plots(ac, d, out_dir) -> list[str]:
-    """The design's PNGs from the results in `d` (no new solve)."""
+def _design_plots(ac, d, out):
+    """The design's PNGs from the results in `d` (no new solve), as `_write_outputs`'s
+    (name, thunk) steps."""
     from jaxwing import plots
     from jaxwing.design.analysis import postprocess
 
-    out = _plot_dir(out_dir)
     md, dm, full = d["md"], d["dm"], d["full"]
-    per_case = [postprocess(dm if c.symmetric else full, c, md.thicknesses, r)
-                for c, r in zip(d["run"], md.refined_results)]
-    files = [
-        plots.plot_planform(dm, out / "planform.png", f"{ac.name}: half-wing model"),
-        plots.plot_lift_distribution(per_case, out / "lift_distribution.png",
-                                     f"{ac.name}: spanwise lift per case (merged structure)"),
-        plots.plot_deflected_shape(per_case, out / "deflected_shape.png",
-                                   f"{ac.name}: jig and deflected shape per case (merged structure)"),
-        plots.plot_thicknesses(dm, md, out / "thicknesses.png", f"{ac.name}: merged wall thicknesses"),
-        plots.plot_vn(ac, out / "vn_diagram.png", lift_slope_per_rad=d["slope"], cases=d["run"]),
+    cache = []
+
+    def per_case():
+        if not cache:
+            cache.append([postprocess(dm if c.symmetric else full, c, md.thicknesses, r)
+                          for c, r in zip(d["run"], md.refined_results)])
+        return cache[0]
+
+    return [
+        ("planform.png", lambda: plots.plot_planform(dm, out / "planform.png", f"{ac.name}: half-wing model")),
+        ("lift_distribution.png", lambda: plots.plot_lift_distribution(
+            per_case(), out / "lift_distribution.png", f"{ac.name}: spanwise lift per case (merged structure)")),
+        ("deflected_shape.png", lambda: plots.plot_deflected_shape(
+            per_case(), out / "deflected_shape.png",
+            f"{ac.name}: jig and deflected shape per case (merged structure)")),
+        ("thicknesses.png", lambda: plots.plot_thicknesses(dm, md, out / "thicknesses.png",
+                                                           f"{ac.name}: merged wall thicknesses")),
+        ("vn_diagram.png", lambda: plots.plot_vn(ac, out / "vn_diagram.png", lift_slope_per_rad=d["slope"],
+                                                 cases=d["run"])),
     ]
-    return [str(f) for f in files]
 
 
 _NO_DIVERGENCE = "no positive real root of det(K - q Q) at the equilibrium: no divergence at this Mach number"
@@ -310,13 +483,31 @@ def _print_stability(st) -> None:
               f"case's q): eta(q_R) = 0")
 
 
+def _load_aircraft(args):
+    """The aircraft of `args.aircraft`, its `PlausibilityWarning`s printed as one line
+    each (`jaxwing: warning: ...`), and the mesh this run builds (`--n-span` spanwise
+    panels, the file's chordwise ones) checked against memory before any model."""
+    import warnings
+
+    from jaxwing.aircraft import PlausibilityWarning, check_mesh_memory, load_aircraft
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PlausibilityWarning)
+        ac = load_aircraft(args.aircraft)
+    for w in caught:
+        if issubclass(w.category, PlausibilityWarning):
+            print(f"jaxwing: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    check_mesh_memory(ac, n_span=args.n_span, where=f"--n-span {args.n_span}")
+    return ac
+
+
 def _design(args) -> int:
     import numpy as np
 
-    from jaxwing.aircraft import load_aircraft
-
     t0 = time.perf_counter()
-    ac = load_aircraft(args.aircraft)
+    ac = _load_aircraft(args)
     print(f"jaxwing design: {ac.name} ({ac.source})")
     say = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))  # noqa: E731
     d = _run_design(ac, args, say)
@@ -369,12 +560,7 @@ def _design(args) -> int:
           f"(first case includes compilation: {md.case_results[0].seconds:.1f} s), stability "
           f"{t_stability:.1f} s, total {t_design:.1f} s")
 
-    plot_files = []
-    if args.plots:
-        tp = time.perf_counter()
-        plot_files = _design_plots(ac, d, args.plots)
-        print(f"  wrote {len(plot_files)} plots to {args.plots} ({time.perf_counter() - tp:.1f} s)")
-
+    out = None
     if args.json:
         t = md.thicknesses
         out = {
@@ -421,11 +607,9 @@ def _design(args) -> int:
             "timings_s": {"setup": d["t_setup"], "sizing": md.seconds, "stability": t_stability, "total": t_design,
                           "first_case_incl_compile": md.case_results[0].seconds,
                           "per_case": {r.name: r.seconds for r in md.case_results}},
-            "plots": plot_files,
+            "plots": [],
         }
-        _write_json(args.json, out)
-        print(f"  wrote {args.json}")
-    return 0
+    return _write_outputs(args, out, lambda where: _design_plots(ac, d, where))
 
 
 # ----------------------------------------------------------------------------- analyse
@@ -452,13 +636,12 @@ def _parse_controls(ac, args) -> dict:
 def _analyse(args) -> int:
     import numpy as np
 
-    from jaxwing.aircraft import load_aircraft
     from jaxwing.design.analysis import analyse, analysis_summary, flight_case, load_thicknesses
     from jaxwing.design.build import build_design_model
     from jaxwing.loads.atmosphere import ft_to_m
 
     t0 = time.perf_counter()
-    ac = load_aircraft(args.aircraft)
+    ac = _load_aircraft(args)
     if args.altitude_ft is not None:
         if not math.isfinite(args.altitude_ft):
             raise JaxwingInputError("--altitude-ft: must be finite")
@@ -539,35 +722,35 @@ def _analyse(args) -> int:
     print(f"  timings: analysis {t_an:.1f} s (includes compilation when not designed first), "
           f"total {time.perf_counter() - t0:.1f} s")
 
-    plot_files = []
-    if args.plots:
+    def plot_steps(out):
         from jaxwing import plots
 
-        out = _plot_dir(args.plots)
         model = dm if case.symmetric else full
-        plot_files = [str(p) for p in (
-            plots.plot_planform(model, out / "planform.png", f"{ac.name}: structural and aerodynamic mesh"),
-            plots.plot_lift_distribution([res], out / "lift_distribution.png", f"{ac.name}: spanwise lift"),
-            plots.plot_deflected_shape([res], out / "deflected_shape.png",
-                                       f"{ac.name}: jig and flight shape, M {float(case.mach):.2f}, "
-                                       f"n {float(case.load_factor):.2f}, {h:.0f} m"),
-        )]
+        steps = [
+            ("planform.png", lambda: plots.plot_planform(model, out / "planform.png",
+                                                         f"{ac.name}: structural and aerodynamic mesh")),
+            ("lift_distribution.png", lambda: plots.plot_lift_distribution(
+                [res], out / "lift_distribution.png", f"{ac.name}: spanwise lift")),
+            ("deflected_shape.png", lambda: plots.plot_deflected_shape(
+                [res], out / "deflected_shape.png", f"{ac.name}: jig and flight shape, M {float(case.mach):.2f}, "
+                                                     f"n {float(case.load_factor):.2f}, {h:.0f} m")),
+        ]
         if design is not None:
-            plot_files.append(str(plots.plot_thicknesses(dm, design["md"], out / "thicknesses.png",
-                                                         f"{ac.name}: self-designed wall thicknesses")))
+            steps.append(("thicknesses.png", lambda: plots.plot_thicknesses(
+                dm, design["md"], out / "thicknesses.png", f"{ac.name}: self-designed wall thicknesses")))
         # gust lines need the lift slope: the design computed it, else they are left out
-        plot_files.append(str(plots.plot_vn(ac, out / "vn_diagram.png", cases=[case],
-                                            lift_slope_per_rad=design["slope"] if design else None)))
-        print(f"  wrote {len(plot_files)} plots to {args.plots}")
+        steps.append(("vn_diagram.png", lambda: plots.plot_vn(ac, out / "vn_diagram.png", cases=[case],
+                                                              lift_slope_per_rad=design["slope"] if design else None)))
+        return steps
+
+    out = None
     if args.json:
         out = {"aircraft": ac.name, "source": ac.source,
                "wingbox": args.thicknesses or "self-designed",
                **analysis_summary(res),
                "timings_s": {"analysis": t_an, "total": time.perf_counter() - t0},
-               "plots": plot_files}
-        _write_json(args.json, out)
-        print(f"  wrote {args.json}")
-    return 0
+               "plots": []}
+    return _write_outputs(args, out, plot_steps)
 
 
 # -------------------------------------------------------------------------------- main
@@ -701,8 +884,13 @@ def _enable_compilation_cache() -> None:
 
 
 def main(argv=None) -> int:
+    """The `jaxwing` command. Exit status 0; 2 for a user error (`jaxwing: error: ...`,
+    one line, no traceback: bad options, files, output destinations, definitions,
+    untrimmable cases, and any OSError on a path, with the path and the reason); 1
+    when the results are complete and written but a plot failed; 130 on Ctrl-C."""
     try:
         args = build_parser().parse_args(argv)
+        check_destinations(args)  # before any model is built or compiled
         _enable_compilation_cache()
         if args.command == "design":
             return _design(args)
@@ -711,6 +899,13 @@ def main(argv=None) -> int:
     except (JaxwingInputError, _UsageError) as e:
         print(f"jaxwing: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a path the options or the file name, unreadable or unwritable
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"jaxwing: error: {where}{e.strerror or e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("jaxwing: interrupted", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -415,3 +415,165 @@ def test_mesh_and_sizing_options_are_checked_before_any_model(capsys):
         assert main(["design", *argv]) == 2
         err = capsys.readouterr().err
         assert word in err and "Traceback" not in err
+
+
+# ------------------------------------------------------- the output contract (issue 31)
+
+def _no_model(monkeypatch):
+    """Any aircraft loading (the first step to a model or a compilation) fails the test."""
+    from jaxwing import cli
+
+    def refuse(args):
+        raise AssertionError("a model was built before the destinations were checked")
+
+    monkeypatch.setattr(cli, "_load_aircraft", refuse)
+    monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: refuse(None))
+
+
+def _leftovers(*dirs):
+    return [p for d in dirs for p in d.rglob(".jaxwing-*")]
+
+
+@pytest.mark.parametrize("kind, word", [
+    ("json_is_dir", "is a directory; give the name of the file to write"),
+    ("json_no_dir", "the directory '{d}/missing' does not exist"),
+    ("json_under_file", "(it is a file)"),
+    ("plots_is_file", "is an existing file, not a directory"),
+    ("plots_under_file", "is a file, so the directory"),
+    ("same_path", "the same path as --plots"),
+])
+@pytest.mark.parametrize("command", ["design", "analyse"])
+def test_bad_destinations_are_refused_before_any_model(tmp_path, capsys, monkeypatch, kind, word, command):
+    """They failed only after the whole design had run, and nothing was written."""
+    _no_model(monkeypatch)
+    (tmp_path / "a_file").write_text("x")
+    opts = {"json_is_dir": ["--json", str(tmp_path)],
+            "json_no_dir": ["--json", str(tmp_path / "missing" / "r.json")],
+            "json_under_file": ["--json", str(tmp_path / "a_file" / "r.json")],
+            "plots_is_file": ["--plots", str(tmp_path / "a_file")],
+            "plots_under_file": ["--plots", str(tmp_path / "a_file" / "sub" / "plots")],
+            "same_path": ["--json", str(tmp_path / "out"), "--plots", str(tmp_path / "out")]}[kind]
+    extra = FLIGHT + ["--cl", "0.4"] if command == "analyse" else []
+    assert main([command, "a320_200", *extra, *opts]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("jaxwing: error: --json: " if "json" in kind or kind == "same_path" else
+                          "jaxwing: error: --plots: "), err
+    assert word.format(d=tmp_path) in err and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # nothing made, nothing left
+
+
+def test_the_json_goes_whole_or_not_at_all_and_leaves_no_temporary_file(tmp_path):
+    from jaxwing._checks import JaxwingInputError
+    from jaxwing.cli import _write_json
+
+    # a directory in the JSON's place (made after the check): the rename fails, and the
+    # temporary file it left behind (`.jaxwing-*.json`) is removed
+    (tmp_path / "r.json").mkdir()
+    with pytest.raises(JaxwingInputError, match=r"^--json: cannot write '.*r\.json' \(Is a directory\)$"):
+        _write_json(tmp_path / "r.json", {"a": 1})
+    assert not _leftovers(tmp_path)
+    # an ordinary file: the mode of any new file (mkstemp's 0600 is not kept), old content replaced
+    ref = tmp_path / "ref.txt"
+    ref.write_text("")
+    out = tmp_path / "s.json"
+    out.write_text("old")
+    _write_json(out, {"a": 1})
+    assert json.loads(out.read_text()) == {"a": 1} and out.stat().st_mode == ref.stat().st_mode
+    assert not _leftovers(tmp_path)
+
+
+def test_nan_and_inf_never_reach_the_json(tmp_path):
+    import numpy as np
+
+    from jaxwing.cli import _write_json, json_ready
+
+    data = {"reference": {"actual_wing_kg": float("nan"), "name": "x"},
+            "nodes": {"t_m": [1.0, float("inf"), np.float64("-inf")], "eta": np.array([0.0, 1.0])},
+            "q": jnp.asarray(float("nan")), "pairs": [(1.0, float("nan"))], "ok": True}
+    r = json_ready(data)
+    assert r["reference"] == {"actual_wing_kg": None, "name": "x",
+                              "actual_wing_kg_reason": "reference.actual_wing_kg = NaN: not a number JSON can hold, "
+                                                       "written as null"}
+    assert r["nodes"]["t_m"] == [1.0, None, None] and r["nodes"]["eta"] == [0.0, 1.0]
+    assert r["nodes"]["t_m_reason"].startswith("nodes.t_m[1] = +inf, nodes.t_m[2] = -inf: ")
+    assert r["q"] is None and r["q_reason"].startswith("q = NaN")
+    assert r["pairs"] == [[1.0, None]] and r["pairs_reason"].startswith("pairs[0][1] = NaN")
+    assert r["ok"] is True
+    _write_json(tmp_path / "r.json", data)
+    assert _strict_json(tmp_path / "r.json") == r
+
+
+def test_design_json_holds_null_and_a_reason_for_a_nan_result(files, fake_design, capsys, monkeypatch, tmp_path):
+    from jaxwing.design import sizing
+
+    faked = sizing.merged_design
+
+    def nan_tip(*a, **kw):
+        md = faked(*a, **kw)
+        for r in md.case_results:
+            r.tip_deflection_m = float("nan")
+        return md
+
+    monkeypatch.setattr(sizing, "merged_design", nan_tip)
+    d, wing, t = files
+    out = tmp_path / "d.json"
+    assert main(["design", str(wing), "--n-span", "6", "--no-mesh-check", "--no-stability", "--quiet",
+                 "--json", str(out)]) == 0
+    capsys.readouterr()
+    r = _strict_json(out)
+    assert r["cases"]["pullup"]["tip_deflection_m"] is None
+    assert r["cases"]["pullup"]["tip_deflection_m_reason"].startswith("cases.pullup.tip_deflection_m = NaN")
+    assert r["merged_analysis"]["pullup"]["tip_deflection_m_reason"].startswith("merged_analysis.pullup.")
+
+
+def test_the_json_is_kept_when_a_plot_fails(files, fake_design, capsys, monkeypatch, tmp_path):
+    from jaxwing import plots
+
+    def broken(*a, **kw):
+        raise RuntimeError("no room on the canvas")
+
+    monkeypatch.setattr(plots, "plot_thicknesses", broken)
+    d, wing, t = files
+    out, pdir = tmp_path / "d.json", tmp_path / "plots"
+    assert main(["design", str(wing), "--n-span", "6", "--no-mesh-check", "--no-stability", "--quiet",
+                 "--json", str(out), "--plots", str(pdir)]) == 1
+    err = capsys.readouterr().err
+    assert err == (f"jaxwing: error: --plots: thicknesses.png: RuntimeError: no room on the canvas (the results "
+                   f"are in {out})\n")
+    r = _strict_json(out)
+    assert r["masses"]["wingbox_kg"] > 0 and r["plots_reason"] == "thicknesses.png: RuntimeError: no room on the canvas"
+    assert {p.split("/")[-1] for p in r["plots"]} == {"planform.png", "lift_distribution.png",
+                                                      "deflected_shape.png", "vn_diagram.png"}
+    assert sorted(p.name for p in pdir.iterdir()) == sorted(p.split("/")[-1] for p in r["plots"])
+    assert not _leftovers(tmp_path)
+
+
+def test_every_user_error_is_one_line_and_status_2(capsys, monkeypatch, tmp_path):
+    from jaxwing import aircraft, cli
+
+    # an OSError on a path (e.g. a file that became unreadable during the run)
+    def unreadable(args):
+        raise PermissionError(13, "Permission denied", "/data/t.json")
+
+    monkeypatch.setattr(cli, "_design", unreadable)
+    assert main(["design"]) == 2
+    assert capsys.readouterr().err == "jaxwing: error: /data/t.json: Permission denied\n"
+    monkeypatch.undo()
+    # a mesh beyond the machine's memory, refused after reading the file, before any model
+    monkeypatch.setattr(aircraft, "_machine_memory_bytes", lambda: 16 * 2**30)
+    monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
+    assert main(["design", "a320_200", "--n-span", "3000"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("jaxwing: error: --n-span 3000: 24000 panels on the full-span lattice need at least "
+                          "34.3 GiB") and err.count("\n") == 1
+    # a doubt of the reader is one warning line, and the run goes on (here: stopped at the design)
+    from jaxwing._checks import JaxwingInputError
+
+    def stop(ac, args, say):
+        raise JaxwingInputError("stopped here")
+
+    monkeypatch.setattr(cli, "_run_design", stop)
+    assert main(["design", "box_wing", "--n-span", "8"]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("jaxwing: warning: box_wing.toml: surfaces[1].controls[0].hinge: control 'rudder'")
+    assert lines[1:] == ["jaxwing: error: stopped here"]
