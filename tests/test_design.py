@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwing.aircraft import loads_aircraft
+from jaxwing.aircraft import load_aircraft, loads_aircraft
 from jaxwing.cli import main
 from jaxwing.coupling.transfer import nodal_loads
 from jaxwing._checks import JaxwingInputError
@@ -367,20 +367,19 @@ def test_cases_on_two_threads_give_the_one_thread_design_in_case_order(wing, des
 
 
 def test_wingbox_mass_converges_with_the_mesh():
-    # The small wing's 2.5 g pull-up on 8, 16 and 32 elements (VLM strips follow):
-    # measured 3525.6, 3471.1, 3435.2 kg, changes -1.5 % and -1.0 %, observed order
-    # 0.6. The walls themselves converge at second order (nodal sizing, linear walls:
-    # tests/test_tapered_elements.py); what is left is the vortex lattice's spanwise
-    # convergence near the tip, first order on uniform strips as AVL's
-    # (tests/test_vlm_validation.py: observed order 0.97 for the lift slope).
+    # The small wing's 2.5 g pull-up on 8, 16 and 32 elements (VLM strips follow, the
+    # design's cosine spacing with AVL's collocation, `DEFAULT_SPAN_SPACING`): measured
+    # 3405.5, 3406.7, 3399.9 kg (changes +0.03 % and -0.20 %; 3536.8 at 4 elements,
+    # 3393.1 at 64). On uniform strips the same design gave 3525.6, 3471.1, 3435.2 kg
+    # (-1.5 %, -1.0 %): the tip's square-root loading kept that lattice at first order
+    # (tests/test_vlm_validation.py). The walls themselves converge at second order
+    # (tests/test_tapered_elements.py).
     from jaxwing.design.sizing import design_aircraft
 
     ac = loads_aircraft(SMALL + '\n[critical_cases]\ninclude = ["pullup"]\n', "small.toml")
     m = {n: float(design_aircraft(ac, n_span=n, refinement_passes=1).design.mass.wingbox_kg) for n in (8, 16, 32)}
     d1, d2 = m[16] / m[8] - 1, m[32] / m[16] - 1
-    assert abs(d2) < 0.015 and abs(d2) < abs(d1)
-    order = np.log2(abs(d1) / abs(d2))
-    assert 0.3 < order < 2.5
+    assert abs(d1) < 5e-3 and abs(d2) < 5e-3
 
 
 def test_design_refuses_a_bad_mesh_and_sizing_mode():
@@ -435,3 +434,33 @@ def test_sizing_derivatives_through_the_roll_unknowns_match_finite_differences(w
                   - (f(theta0 + h * e) - f(theta0 - h * e)) / (2 * h)) / 3
             assert np.all(np.isfinite(exact)) and abs(exact[2]) > 0
             np.testing.assert_allclose(exact, fd, rtol=1e-6, atol=1e-9 * np.max(np.abs(fd)), err_msg=f"{case.name} {j}")
+
+
+def test_design_mesh_puts_nodes_on_the_aileron_edges_without_changing_the_wing():
+    """`split_at_controls` cuts the A320's outboard partition at the aileron's ends
+    (eta 0.68 and 0.9): the new sections lie on the ruled surface of the file's
+    partition (leading and trailing edges to 1e-9 m: the chord vector blends
+    linearly, so the twist is chord-weighted, not linear), and a design model's
+    nodes then sit on both edges."""
+    import dataclasses as dc
+
+    from jaxwing.design.build import split_at_controls
+    from jaxwing.geometry.planform import lifting_surfaces, sections
+
+    ac = load_aircraft("a320_200")
+    s = ac.surfaces[0]
+    parts = split_at_controls(s)
+    assert len(parts) == len(s.partitions) + 2
+    assert sum(p.span_m for p in parts) == pytest.approx(sum(p.span_m for p in s.partitions), rel=1e-14)
+    split = dc.replace(ac, surfaces=(dc.replace(s, partitions=parts),) + tuple(ac.surfaces[1:]))
+    S0, S1 = sections(lifting_surfaces(ac)[0]), sections(lifting_surfaces(split)[0])
+    spans = np.array([p.span_m for p in s.partitions])
+    eta0 = np.concatenate([[0.0], np.cumsum(spans)]) / spans.sum()
+    for k, e in ((3, 0.68), (4, 0.9)):  # the new sections, inside the file's last partition
+        f = (e - eta0[2]) / (eta0[3] - eta0[2])
+        for edge in ("leading_edge", "trailing_edge"):
+            a = np.asarray(getattr(S0, edge))
+            np.testing.assert_allclose(np.asarray(getattr(S1, edge))[k], (1 - f) * a[2] + f * a[3], atol=1e-9)
+    dm = build_design_model(ac, n_span=16, span_spacing="cosine")
+    eta = np.asarray(dm.node_eta)  # along the beam line (mid-spar), so within 1e-4 of the file's eta
+    assert dm.n_elements == 16 and np.min(np.abs(eta - 0.68)) < 1e-4 and np.min(np.abs(eta - 0.9)) < 1e-4

@@ -63,6 +63,8 @@ plane (the file's convention: partition spans in the y-z plane).
 
 from __future__ import annotations
 
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -212,16 +214,19 @@ def _overlap(a0, a1, b0, b1):
     return np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0.0, None)
 
 
-def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None):
+def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None, span_spacing: str | None = None):
     """A copy of `aircraft` whose surfaces have `n_span` spanwise panels (= beam
-    elements) in total, spread over the partitions in proportion to their span (at
-    least one each, largest remainders first), and `n_chord` chordwise panels. Equal
-    numbers give models of equal array shapes across aircraft (one compilation)."""
+    elements) in total, spread over the partitions (split at the control edges first,
+    `split_at_controls`) in proportion to their span (at least one each, largest
+    remainders first), `n_chord` chordwise panels, and the
+    spanwise spacing `span_spacing` (one of `jaxwing.geometry.planform.SPACINGS`;
+    None: the file's). Equal numbers give models of equal array shapes across aircraft
+    (one compilation)."""
     import dataclasses as dc
 
     surfaces = []
     for s in aircraft.surfaces:
-        parts = s.partitions
+        parts = s.partitions if n_span is None else split_at_controls(s)
         if n_span is not None:
             if n_span < len(parts):
                 raise JaxwingInputError(f"n_span: {n_span} panels for surface {s.name!r} of {len(parts)} partitions; "
@@ -232,14 +237,50 @@ def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None):
             for i in np.argsort(-(share - k))[: n_span - k.sum()]:
                 k[i] += 1
             parts = tuple(dc.replace(p, n_span=int(n)) for p, n in zip(parts, k))
-        surfaces.append(dc.replace(s, partitions=parts, n_chord=s.n_chord if n_chord is None else int(n_chord)))
+        surfaces.append(dc.replace(s, partitions=parts, n_chord=s.n_chord if n_chord is None else int(n_chord),
+                                   spacing=s.spacing if span_spacing is None else span_spacing))
     return dc.replace(aircraft, surfaces=tuple(surfaces))
+
+
+def split_at_controls(surface) -> tuple:
+    """The partitions of a `jaxwing.aircraft.Surface` split where a control surface's
+    span ends inside one (the same planform: every quantity of a partition is linear
+    along it), so that mesh stations and beam nodes lie on the control edges, as AVL
+    places its sections there: a control covering part of a strip is otherwise one
+    more first-order error in the roll cases' aileron moment."""
+    import dataclasses as dc
+
+    parts = list(surface.partitions)
+    total = sum(p.span_m for p in parts)
+    cuts = sorted({c for ctl in surface.controls for c in (ctl.eta_start, ctl.eta_end)})
+    out, start = [], 0.0
+    for p in parts:
+        lo, hi = start / total, (start + p.span_m) / total
+        inner = [(c - lo) / (hi - lo) for c in cuts if lo + 1e-6 < c < hi - 1e-6]
+        lin = lambda a, b, f: a + f * (b - a)  # noqa: E731
+
+        def section(f):  # chord and twist of the ruled surface's section at f: the
+            # chord vector is the linear blend of the end sections' chord vectors
+            x = lin(p.root_chord_m * math.cos(p.root_twist_rad), p.tip_chord_m * math.cos(p.tip_twist_rad), f)
+            z = lin(p.root_chord_m * math.sin(p.root_twist_rad), p.tip_chord_m * math.sin(p.tip_twist_rad), f)
+            return math.hypot(x, z), math.atan2(z, x)
+
+        for f0, f1 in zip([0.0] + inner, inner + [1.0]):
+            (c0, tw0), (c1, tw1) = section(f0), section(f1)
+            out.append(dc.replace(
+                p, span_m=(f1 - f0) * p.span_m, root_chord_m=c0, tip_chord_m=c1, root_twist_rad=tw0, tip_twist_rad=tw1,
+                root_thickness_ratio=lin(p.root_thickness_ratio, p.tip_thickness_ratio, f0),
+                tip_thickness_ratio=lin(p.root_thickness_ratio, p.tip_thickness_ratio, f1),
+                front_spar=(lin(*p.front_spar, f0), lin(*p.front_spar, f1)),
+                rear_spar=(lin(*p.rear_spar, f0), lin(*p.rear_spar, f1))))
+        start += p.span_m
+    return tuple(out)
 
 
 def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, *,
                        surface: str | None = None, full_span: bool = False,
                        n_span: int | None = None, n_chord: int | None = None,
-                       n_point_masses: int | None = None) -> DesignModel:
+                       n_point_masses: int | None = None, span_spacing: str | None = None) -> DesignModel:
     """The half-wing `DesignModel` of `aircraft` (a parsed `jaxwing.aircraft.Aircraft`).
 
     Args:
@@ -252,15 +293,16 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
             centre node (for antisymmetric cases: roll); masses are not mirrored.
             Thicknesses stay per element of the full beam; see `fold_half` /
             `unfold_half` for the symmetric design's half parametrisation.
-        n_span, n_chord: mesh override (`with_mesh`): total spanwise panels (= beam
-            elements of the half wing) and chordwise panels; default the file's.
+        n_span, n_chord, span_spacing: mesh override (`with_mesh`): total spanwise
+            panels (= beam elements of the half wing), chordwise panels and the
+            spanwise spacing; default the file's.
         n_point_masses: pad the engines and gear of the model (both sides of a
             full-span one) to this many items (zero-mass entries at the root node;
             each item is shared by two nodes, two entries), so that aircraft with
             different numbers of engines give models of the same shapes.
     """
-    if n_span is not None or n_chord is not None:
-        aircraft = with_mesh(aircraft, n_span, n_chord)
+    if n_span is not None or n_chord is not None or span_spacing is not None:
+        aircraft = with_mesh(aircraft, n_span, n_chord, span_spacing)
     surfs = lifting_surfaces(aircraft)
     names = [s.name for s in aircraft.surfaces]
     if surface is None:  # the wing: the first symmetric surface
