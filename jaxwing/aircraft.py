@@ -600,7 +600,7 @@ def _control(d, path, src) -> Control:
 _SURFACE_KEYS = (
     "name", "root_leading_edge_m", "symmetric", "n_chord", "spacing", "chord_spacing", "partitions", "controls",
 )  # fmt: skip
-SPACINGS = ("uniform", "cosine")
+SPACINGS = ("uniform", "cosine", "sine")  # = jaxwing.geometry.planform.SPACINGS (tests/test_aircraft_files)
 
 
 def _surface(d, path, src) -> Surface:

@@ -408,7 +408,7 @@ def test_bad_surface_inputs():
     with pytest.raises(JaxwingInputError, match="n_chord"):
         LiftingSurface("w", [0, 0, 0], [p], n_chord=0)
     with pytest.raises(JaxwingInputError, match="span_spacing"):
-        LiftingSurface("w", [0, 0, 0], [p], span_spacing="sine")
+        LiftingSurface("w", [0, 0, 0], [p], span_spacing="tanh")
     with pytest.raises(JaxwingInputError, match="root_leading_edge"):
         LiftingSurface("w", [0, 0], [p])
     with pytest.raises(JaxwingInputError, match="partitions"):

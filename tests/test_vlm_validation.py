@@ -348,3 +348,74 @@ def test_cambered_wing_zero_lift_angle_matches_thin_airfoil_theory():
     alpha_l0 = -cl0 / ((cl1 - cl0) / ALPHA)
     assert cl0 > 0
     assert abs(np.rad2deg(alpha_l0) / -2.077 - 1) < 0.02
+
+
+def test_cosine_and_sine_spanwise_lattices_match_avl_and_converge_at_once(tmp_path):
+    """The AR-10 rectangular half wing (AVL's "hershey" of tests/avl_reference.py, run
+    in a subprocess) through `jaxwing.geometry.surface_mesh` with spanwise spacing
+    "cosine" (AVL Sspace 1) and "sine" (dense at the tip, AVL Sspace -2), 4 equal
+    chordwise panels, alpha 1 deg, AVL's wake model ("body"). The collocation points
+    sit at the midpoints of the spacing parameter, as in AVL
+    (`SurfaceMesh.collocation_span`), so both codes solve the same discrete problem:
+    CL agrees with AVL to 1e-5 on every lattice (measured: 2.5e-6 at 16 strips). Unlike
+    the uniform lattice (first order, 1.3 % between 16 and 64 strips) these have
+    converged at 16 strips: CL changes by less than 1e-4 to 64 (measured 4e-5)."""
+    pytest.importorskip("optvl", reason="AVL (pip install optvl, in the test extra) is not installed")
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from jaxwing.geometry import LiftingSurface, Partition, surface_mesh
+
+    codes = {"cosine": 1, "sine": -2}
+    lattices = (16, 32, 64)
+    specs = [f"4:{ns}:0:{code}" for code in codes.values() for ns in lattices] + [f"4:{ns}:0:0" for ns in (16, 64)]
+    out = tmp_path / "avl.json"
+    run = subprocess.run([sys.executable, str(Path(__file__).with_name("avl_reference.py")), str(out), *specs],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    avl = {(r["ns"], r["sspace"]): r["CL"] for r in json.loads(out.read_text())}
+    ref = reference(10.0, 1.0, 10.0)
+    flight = flight_state(30.0, 1.2, alpha=ALPHA)
+
+    def cl(ns, spacing):
+        w = LiftingSurface("w", [0.0, 0.0, 0.0], [Partition(5.0, 1.0, 1.0, n_span=ns)], n_chord=4,
+                           span_spacing=spacing)
+        return float(VortexLattice(wake="body")((surface_mesh(w),), flight, ref).CL)
+
+    for spacing, code in codes.items():
+        ours = [cl(ns, spacing) for ns in lattices]
+        for ns, c in zip(lattices, ours):
+            assert abs(c / avl[(ns, code)] - 1) < 1e-5, (spacing, ns, c, avl[(ns, code)])
+        assert abs(ours[0] / ours[-1] - 1) < 1e-4
+    uniform = [cl(ns, "uniform") for ns in (16, 64)]
+    for ns, c in zip((16, 64), uniform):
+        assert abs(c / avl[(ns, 0)] - 1) < 1e-6
+    assert uniform[0] / uniform[1] - 1 > 1e-2  # the uniform lattice: first order, far from converged
+
+
+@pytest.mark.parametrize("spacing", ["cosine", "sine"])
+def test_full_span_and_mirrored_meshes_keep_the_collocation_of_the_half(spacing):
+    """A full-span mesh (left tip to right tip) and the mirror image carry the half
+    mesh's collocation fractions mirrored (1 - s, reversed), so a symmetric flight
+    gives the half model's CL and span loading on a cranked, swept, non-uniformly
+    spaced wing (to round-off), and the collocation points of the left half are the
+    mirror images of the right half's."""
+    from jaxwing.aerodynamics.vlm import panel_geometry
+    from jaxwing.geometry import LiftingSurface, Partition, surface_mesh
+    from jaxwing.geometry.mesh import mirrored_surface_mesh
+
+    parts = [Partition(3.0, 2.0, 1.4, sweep=0.4, n_span=5), Partition(5.0, 1.4, 0.6, sweep=0.5, n_span=7)]
+    w = LiftingSurface("w", [0.0, 0.0, 0.0], parts, n_chord=3, span_spacing=spacing)
+    half, full = surface_mesh(w), surface_mesh(w, full_span=True)
+    assert half.collocation_span is not None and len(full.collocation_span) == 24
+    ref = reference(20.0, 1.5, 16.0)
+    flight = flight_state(30.0, 1.2, alpha=ALPHA)
+    a, b = VortexLattice()((half,), flight, ref), VortexLattice()((full,), flight, ref)
+    assert abs(float(a.total_force[2]) / float(b.total_force[2]) - 1) < 1e-12
+    np.testing.assert_allclose(np.asarray(b.strip_forces[0])[12:], np.asarray(a.strip_forces[0]), rtol=1e-10, atol=1e-9)
+    zero = jnp.zeros(1)
+    right = np.asarray(panel_geometry(half, zero).collocation)
+    left = np.asarray(panel_geometry(mirrored_surface_mesh(w), zero).collocation)
+    np.testing.assert_allclose(left[:, ::-1] * np.array([1.0, -1.0, 1.0]), right, atol=1e-14)

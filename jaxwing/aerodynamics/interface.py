@@ -33,6 +33,12 @@ class SurfaceMesh(eqx.Module):
             Positive deflection is trailing edge down.
         symmetric: static flag; the surface is mirrored about the y = 0 plane (half model
             of a symmetric flight state).
+        collocation_span: static, None (collocation points at mid-span of every panel)
+            or ns fractions in (0, 1): where along each panel's span, from edge j to
+            edge j+1, its collocation point lies. A non-uniform spanwise spacing
+            x(u) puts them at the midpoints in the spacing parameter u (as AVL does;
+            `jaxwing.geometry.mesh.spacing`): with the geometric midpoints a cosine
+            lattice converges at first order only, like a uniform one.
     """
 
     vertices: Float[Array, "nc1 ns1 3"]
@@ -40,6 +46,7 @@ class SurfaceMesh(eqx.Module):
     control_index: Int[Array, "nc ns"]
     control_gain: Float[Array, "nc ns"]
     symmetric: bool = eqx.field(static=True, default=False)
+    collocation_span: tuple | None = eqx.field(static=True, default=None)
 
     @property
     def shape(self) -> tuple[int, int]:

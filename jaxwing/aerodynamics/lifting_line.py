@@ -240,7 +240,8 @@ def _validate(meshes, flight, reference, n_controls_needed):
                 f"meshes[{k}].control_index: refers to control {int(np.max(idx))} but "
                 f"flight.control_deflections has {n_controls_needed} entries")
         checked.append(SurfaceMesh(v, check_finite(f"meshes[{k}].camber_slope", m.camber_slope), idx,
-                                   check_finite(f"meshes[{k}].control_gain", m.control_gain), m.symmetric))
+                                   check_finite(f"meshes[{k}].control_gain", m.control_gain), m.symmetric,
+                                   m.collocation_span))
     return tuple(checked), flight, reference
 
 

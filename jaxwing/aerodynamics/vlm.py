@@ -109,7 +109,8 @@ class PanelGeometry(eqx.Module):
             vertex for i = nc.
         bound_a, bound_b: (nc, ns, 3) bound-vortex end points (edge j and edge j+1).
         midpoints: (nc, ns, 3) bound-vortex midpoints (Kutta-Joukowski force points).
-        collocation: (nc, ns, 3) three-quarter-chord points at mid-span of each panel.
+        collocation: (nc, ns, 3) three-quarter-chord points, at mid-span of each panel
+            or where `SurfaceMesh.collocation_span` puts them.
         normals: (nc, ns, 3) unit normals, tilted by camber and control deflection.
         areas: (nc, ns) panel areas, m^2.
     """
@@ -145,7 +146,11 @@ def panel_geometry(mesh: SurfaceMesh, deflections: Float[Array, " n_controls"]) 
     edge_points = jnp.concatenate([qc, P[-1:]], axis=0)
     a, b = qc[:, :-1], qc[:, 1:]
     mid = 0.5 * (a + b)
-    coll = 0.5 * (tc[:, :-1] + tc[:, 1:])
+    if mesh.collocation_span is None:
+        coll = 0.5 * (tc[:, :-1] + tc[:, 1:])
+    else:  # at the spacing parameter's midpoints (`SurfaceMesh.collocation_span`)
+        s = jnp.asarray(mesh.collocation_span)[None, :, None]
+        coll = tc[:, :-1] + s * (tc[:, 1:] - tc[:, :-1])
     d1 = P[1:, 1:] - P[:-1, :-1]
     d2 = P[:-1, 1:] - P[1:, :-1]
     c = jnp.cross(d1, d2)

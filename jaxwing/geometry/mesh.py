@@ -34,22 +34,37 @@ from jaxtyping import Array, Float
 
 from jaxwing._checks import JaxwingInputError, run_time_check, trusted_inputs
 from jaxwing.aerodynamics.interface import SurfaceMesh
-from jaxwing.geometry.planform import LiftingSurface, _concrete, checked_on_host, sections
+from jaxwing.geometry.planform import SPACINGS, LiftingSurface, _concrete, checked_on_host, sections
 
 _MIRROR = np.array([1.0, -1.0, 1.0])
 
 
-def spacing(n: int, kind: str) -> np.ndarray:
-    """(n+1,) static fractions in [0, 1], exactly 0 and 1 at the ends."""
-    k = np.arange(n + 1) / n
+def _spacing_function(kind: str):
     if kind == "uniform":
-        t = k
-    elif kind == "cosine":
-        t = 0.5 * (1.0 - np.cos(np.pi * k))
-    else:
-        raise JaxwingInputError(f"spacing: must be 'uniform' or 'cosine', got {kind!r}")
+        return lambda u: u
+    if kind == "cosine":
+        return lambda u: 0.5 * (1.0 - np.cos(np.pi * u))
+    if kind == "sine":
+        return lambda u: np.sin(0.5 * np.pi * u)
+    raise JaxwingInputError(f"spacing: must be one of {SPACINGS}, got {kind!r}")
+
+
+def spacing(n: int, kind: str) -> np.ndarray:
+    """(n+1,) static fractions t = x(u) in [0, 1] at u = k / n, exactly 0 and 1 at the
+    ends."""
+    t = _spacing_function(kind)(np.arange(n + 1) / n)
     t[0], t[-1] = 0.0, 1.0
     return t
+
+
+def collocation_fractions(n: int, kind: str) -> np.ndarray:
+    """(n,) where along each of the n intervals of `spacing(n, kind)` its midpoint in
+    the spacing parameter u lies, as a fraction of the interval: AVL's placement of
+    the collocation points (0.5 for "uniform"). With the geometric midpoints instead, a
+    cosine lattice's lift converges at first order in 1/n only."""
+    t = spacing(n, kind)
+    mid = _spacing_function(kind)((np.arange(n) + 0.5) / n)
+    return (mid - t[:-1]) / (t[1:] - t[:-1])
 
 
 def chord_fractions(surface: LiftingSurface) -> np.ndarray:
@@ -188,9 +203,26 @@ def surface_mesh(surface: LiftingSurface, full_span: bool = False) -> SurfaceMes
     Returns:
         `SurfaceMesh` with vertices (nc+1, ns+1, 3) m (ns doubled for full span).
     """
+    frac = span_collocation(surface)
     if full_span and surface.symmetric:
-        return SurfaceMesh(*_checked(surface, "full"), False)
-    return SurfaceMesh(*_checked(surface, "half"), surface.symmetric)
+        return SurfaceMesh(*_checked(surface, "full"), False, _mirrored(frac, full=True))
+    return SurfaceMesh(*_checked(surface, "half"), surface.symmetric, frac)
+
+
+def span_collocation(surface: LiftingSurface) -> tuple | None:
+    """`SurfaceMesh.collocation_span` of the half mesh, root to tip: None for a
+    uniform spacing, else the midpoints in the spacing parameter of every partition's
+    panels (`collocation_fractions`)."""
+    if surface.span_spacing == "uniform":
+        return None
+    return tuple(float(f) for p in surface.partitions for f in collocation_fractions(p.n_span, surface.span_spacing))
+
+
+def _mirrored(frac, full: bool):
+    if frac is None:
+        return None
+    left = tuple(1.0 - f for f in frac[::-1])
+    return left + frac if full else left
 
 
 def mirrored_surface_mesh(surface: LiftingSurface) -> SurfaceMesh:
@@ -199,7 +231,7 @@ def mirrored_surface_mesh(surface: LiftingSurface) -> SurfaceMesh:
     upper side), `symmetric=False`, antisymmetric controls with gain -1. Together with
     `surface_mesh(surface)` (made non-symmetric) it models both sides of a surface that
     does not touch y = 0, such as the tip fins of a box-wing in a roll case."""
-    return SurfaceMesh(*_checked(surface, "mirror"), False)
+    return SurfaceMesh(*_checked(surface, "mirror"), False, _mirrored(span_collocation(surface), full=False))
 
 
 def strip_points(mesh: SurfaceMesh) -> Float[Array, "ns 3"]:

@@ -55,7 +55,11 @@ from jaxtyping import Array, Float
 from jaxwing._checks import JaxwingInputError, check_finite, check_positive, check_range, check_shape, run_time_check
 
 _f = lambda x: jnp.asarray(x, dtype=float)
-SPACINGS = ("uniform", "cosine")
+#: Spacings of the mesh stations (`jaxwing.geometry.mesh.spacing`): "uniform";
+#: "cosine", dense at both ends of every partition (AVL's Sspace 1); "sine", dense at
+#: a partition's tip end (AVL's Sspace -2). Non-uniform ones put the collocation
+#: points at the spacing parameter's midpoints (`SurfaceMesh.collocation_span`).
+SPACINGS = ("uniform", "cosine", "sine")
 
 
 def _concrete(*xs) -> bool:
@@ -167,8 +171,8 @@ class LiftingSurface(eqx.Module):
         root_trailing_edge: (3,) m or None; if given, the root section is the segment
             root_leading_edge -> root_trailing_edge (see `attach_to_tip`).
         n_chord: static, chordwise panels.
-        span_spacing, chord_spacing: static, "uniform" or "cosine" (clustered at both
-            ends of each partition / at the leading and trailing edges).
+        span_spacing, chord_spacing: static, one of `SPACINGS` (spanwise: per partition;
+            chordwise: "cosine" clusters at the leading and trailing edges).
         symmetric: static; the surface is mirrored about y = 0 (its half is modelled).
     """
 
