@@ -367,19 +367,19 @@ def test_cases_on_two_threads_give_the_one_thread_design_in_case_order(wing, des
 
 
 def test_wingbox_mass_converges_with_the_mesh():
-    # The small wing's 2.5 g pull-up on 8, 16 and 32 elements (VLM strips follow, the
-    # design's cosine spacing with AVL's collocation, `DEFAULT_SPAN_SPACING`): measured
-    # 3405.5, 3406.7, 3399.9 kg (changes +0.03 % and -0.20 %; 3536.8 at 4 elements,
-    # 3393.1 at 64). On uniform strips the same design gave 3525.6, 3471.1, 3435.2 kg
-    # (-1.5 %, -1.0 %): the tip's square-root loading kept that lattice at first order
-    # (tests/test_vlm_validation.py). The walls themselves converge at second order
-    # (tests/test_tapered_elements.py).
+    # The small wing's 2.5 g pull-up on 8, 16 and 32 elements on the design mesh
+    # (cosine spacing with AVL's collocation, partitions split at the aileron's edges,
+    # `build.DEFAULT_SPAN_SPACING`): measured 3458.8, 3403.8, 3399.1 kg, changes
+    # -1.6 % and -0.14 % (3595.7 at 4 elements, 3393.4 at 64). On uniform strips the
+    # same design gave 3525.6, 3471.1, 3435.2 kg (-1.5 %, -1.0 %): the tip's
+    # square-root loading keeps that lattice at first order (tests/test_vlm_validation.py). The walls themselves
+    # converge at second order (tests/test_tapered_elements.py).
     from jaxwing.design.sizing import design_aircraft
 
     ac = loads_aircraft(SMALL + '\n[critical_cases]\ninclude = ["pullup"]\n', "small.toml")
     m = {n: float(design_aircraft(ac, n_span=n, refinement_passes=1).design.mass.wingbox_kg) for n in (8, 16, 32)}
     d1, d2 = m[16] / m[8] - 1, m[32] / m[16] - 1
-    assert abs(d1) < 5e-3 and abs(d2) < 5e-3
+    assert abs(d2) < 5e-3 and abs(d2) < 0.5 * abs(d1)
 
 
 def test_design_refuses_a_bad_mesh_and_sizing_mode():

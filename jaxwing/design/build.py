@@ -214,14 +214,23 @@ def _overlap(a0, a1, b0, b1):
     return np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0.0, None)
 
 
+#: The spanwise spacing of a model's mesh where `n_span` sets it (`with_mesh`): cosine
+#: within every partition, the partitions split at the control edges (`split_at_controls`),
+#: collocation points at the spacing parameter's midpoints (AVL's Sspace 1 with
+#: sections at the aileron ends, `jaxwing.geometry.mesh.collocation_fractions`). A
+#: uniform lattice's loads converge at first order only (the tip's square-root
+#: loading): the B747's mass changed by -2.0 % and -1.4 % from 16 to 32 to 64 elements.
+DEFAULT_SPAN_SPACING = "cosine"
+
+
 def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None, span_spacing: str | None = None):
     """A copy of `aircraft` whose surfaces have `n_span` spanwise panels (= beam
     elements) in total, spread over the partitions (split at the control edges first,
     `split_at_controls`) in proportion to their span (at least one each, largest
     remainders first), `n_chord` chordwise panels, and the
     spanwise spacing `span_spacing` (one of `jaxwing.geometry.planform.SPACINGS`;
-    None: the file's). Equal numbers give models of equal array shapes across aircraft
-    (one compilation)."""
+    None: `DEFAULT_SPAN_SPACING` where `n_span` is given, else the file's). Equal
+    numbers give models of equal array shapes across aircraft (one compilation)."""
     import dataclasses as dc
 
     surfaces = []
@@ -238,7 +247,7 @@ def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None, s
                 k[i] += 1
             parts = tuple(dc.replace(p, n_span=int(n)) for p, n in zip(parts, k))
         surfaces.append(dc.replace(s, partitions=parts, n_chord=s.n_chord if n_chord is None else int(n_chord),
-                                   spacing=s.spacing if span_spacing is None else span_spacing))
+                                   spacing=span_spacing or (s.spacing if n_span is None else DEFAULT_SPAN_SPACING)))
     return dc.replace(aircraft, surfaces=tuple(surfaces))
 
 
@@ -295,7 +304,8 @@ def build_design_model(aircraft, thicknesses: WingboxThicknesses | None = None, 
             `unfold_half` for the symmetric design's half parametrisation.
         n_span, n_chord, span_spacing: mesh override (`with_mesh`): total spanwise
             panels (= beam elements of the half wing), chordwise panels and the
-            spanwise spacing; default the file's.
+            spanwise spacing; default the file's mesh, and with `n_span` the design
+            mesh (`DEFAULT_SPAN_SPACING`, partitions split at the control edges).
         n_point_masses: pad the engines and gear of the model (both sides of a
             full-span one) to this many items (zero-mass entries at the root node;
             each item is shared by two nodes, two entries), so that aircraft with

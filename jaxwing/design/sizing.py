@@ -570,13 +570,6 @@ SIZING_MODES = ("rational", "seed")
 #: elements (`benchmarks/validation_table.py --convergence`, docs/validation.md).
 DEFAULT_N_SPAN = 32
 
-#: The spanwise spacing of a design's mesh where `n_span` sets it: cosine within every
-#: partition, the partitions split at the control edges (`build.split_at_controls`),
-#: collocation points at the spacing parameter's midpoints (AVL's Sspace 1 with
-#: sections at the aileron ends, `jaxwing.geometry.mesh.collocation_fractions`). A
-#: uniform lattice's loads converge at first order only (the tip's square-root
-#: loading): the B747's mass changed by -2.0 % and -1.4 % from 16 to 32 to 64 elements.
-DEFAULT_SPAN_SPACING = "cosine"
 
 
 @dataclass
@@ -636,8 +629,7 @@ def prepare_design(aircraft, *, include=None, n_span=DEFAULT_N_SPAN, n_chord=Non
     if sizing not in SIZING_MODES:
         raise JaxwingInputError(f"sizing: {sizing!r} is not a sizing mode; choose one of {list(SIZING_MODES)}")
     check_mesh(n_span, n_chord)
-    kw = dict(n_span=n_span, n_chord=n_chord, n_point_masses=n_point_masses,
-              span_spacing=None if n_span is None else DEFAULT_SPAN_SPACING)
+    kw = dict(n_span=n_span, n_chord=n_chord, n_point_masses=n_point_masses)
     half = build_design_model(aircraft, **kw)
     aero = aero or default_aero()
     seed = sizing == "seed"
@@ -682,7 +674,7 @@ def design_aircraft(aircraft, *, include=None, n_span=DEFAULT_N_SPAN, n_chord=No
 
     Args:
         n_span: beam elements (= VLM strips) per half wing, default `DEFAULT_N_SPAN`
-            (the converged mesh), spaced `DEFAULT_SPAN_SPACING`; None: the file's
+            (the converged mesh), spaced `build.DEFAULT_SPAN_SPACING`; None: the file's
             mesh and spacing. n_chord: chordwise panels
             (default the file's). n_point_masses: see `build_design_model`.
         sizing: a mode of `SIZING_MODES`.
