@@ -566,8 +566,8 @@ def lift_slope_function(dm: DesignModel, aero=None):
 SIZING_MODES = ("rational", "seed")
 
 #: The default spanwise mesh of a design, beam elements (= VLM strips) per half wing:
-#: the fleet's wingbox masses change by less than 1 % from it to twice as many
-#: elements (`benchmarks/validation_table.py --convergence`, docs/validation.md).
+#: the wingbox masses change by 0.2-0.9 % from it to twice as many elements where the
+#: finer designs run (`benchmarks/validation_table.py --convergence`, docs/validation.md).
 DEFAULT_N_SPAN = 32
 
 
