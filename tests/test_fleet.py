@@ -61,9 +61,8 @@ def _designed(by_mesh, n):
 
 
 #: measured 2026-12-22 (docs/validation.md): the Global Express -1.09 % from 16 to 32;
-#: the B747's gust down and the C-wing's cruise do not converge at 64 elements
+#: the C-wing's cruise does not converge at 64 elements
 NOT_YET = {"global_express": "-1.09 % from 16 to 32 elements",
-           "b747_100": "gust_down_vc's Newton stops at residual 4.8e-7 at 64 elements (tolerance floor)",
            "c_wing": "cruise_1g's Newton diverges at 64 elements"}
 
 

@@ -224,7 +224,7 @@ class CoupledNewton(eqx.Module):
     characteristic aerodynamic force, moments over it times the span, trim as a fraction
     of the target lift, the rolling moment of `roll_trim` over the target lift times the
     reference span), or the round-off floor of the displacements reached where that is
-    larger (the axial forces' round-off, `_tolerance_floor`: it grows as the square of
+    larger (the element forces' round-off, `_tolerance_floor`: it grows as the square of
     the number of elements: 1e-7 on OpenAeroStruct's tube wing at 60 elements per half
     wing). `max_steps`: per load step. `n_load_steps`: the first load step applies 1/n_load_steps of the loads (dead loads and the target lift, or the
     dynamic pressure without trim); later steps adapt (doubled after a success, halved
@@ -663,13 +663,18 @@ def _load_fraction(params, static, lam):
 
 
 def _tolerance_floor(params, scale):
-    """Round-off floor of the scaled residual (as in `jaxwing.structures.solve`): an
-    element's axial force carries an error ~eps |u| EA / l0; returns the factor that
-    multiplies max|q| (the floor is 64 eps max|q| k_ax / min(scale))."""
+    """Round-off factors of the scaled residual: an element's forces carry an error
+    ~eps |u| k, k = EA / l0 for the axial force (as in `jaxwing.structures.solve`) and
+    12 EI / l0^3 for the bending shear, which dominates on the short elements of a
+    cosine-spaced mesh (a B747 at 64 elements stopped at 4.8e-7 without it). Returns
+    (2,): the factors that multiply max|x| and max|q| (the floor is
+    64 eps max|.| k / min(scale))."""
     S = jax.lax.stop_gradient(params[0].structure)
-    k_ax = jnp.max(S.section.EA / S.element_lengths())
+    l0 = S.element_lengths()
+    k_ax = jnp.max(S.section.EA / l0)
+    k_b = jnp.max(12.0 * jnp.maximum(S.section.EI_flap, S.section.EI_chord) / l0**3)
     s_min = jnp.min(jnp.where(S.fixed > 0, jnp.inf, scale[: S.n_dof]))  # force rows, not the unit ones
-    return 64.0 * jnp.finfo(scale.dtype).eps * k_ax / s_min
+    return 64.0 * jnp.finfo(scale.dtype).eps * jnp.stack([k_ax, k_b]) / s_min
 
 
 def _tolerance(rtol, floor, x, static):
@@ -678,7 +683,9 @@ def _tolerance(rtol, floor, x, static):
     the number of elements, so a fine mesh cannot reach a fixed rtol). With roll trim
     x's last entry, p in rad/s, is left out: its size says nothing about the axial
     round-off."""
-    return jnp.maximum(rtol, floor * jnp.max(jnp.abs(x if _n_trim(static) < 2 else x[:-1])))
+    axial = floor[0] * jnp.max(jnp.abs(x if _n_trim(static) < 2 else x[:-1]))
+    bending = floor[1] * jnp.max(jnp.abs(_split(x, static)[0]))  # the displacements alone
+    return jnp.maximum(rtol, jnp.maximum(axial, bending))
 
 
 def _residual_and_jacobian(x, p, static):
