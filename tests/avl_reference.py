@@ -12,6 +12,13 @@ the `test` extra) ships it compiled with a Python interface. The wings:
 * swept: a flat swept tapered wing, half span 5 m, root chord 5/3 m, taper 0.5 (AR 8,
   area 12.5 m^2), 30 deg leading-edge sweep, root leading edge at the origin.
 
+Aileron (`--aileron`): the hershey chord (1 m) on a 10 m half span, full span
+(YDUPLICATE), sections at y = 0, 6.2, 8.8 and 10 m with an aileron (hinge at 75 %
+chord, antisymmetric) between 6.2 and 8.8 m; each lattice is NC:N1,N2,N3, the spanwise
+vortices of the three intervals, cosine in each (Sspace 1) and equal chordwise; written
+is Cl per radian of aileron (AVL's Cl at 1 deg, right wing down positive, Sref 20 m^2,
+Bref 20 m, alpha 0, M 0).
+
 Roll damping (`--roll-damping WING`): the full span (the half surface mirrored by
 YDUPLICATE, no flow symmetry: iYsym 0, so antisymmetric flow is possible), alpha = 0,
 M = 0, references Sref = the wing area, Bref = 10 m, moments about the origin; written
@@ -23,6 +30,7 @@ library per solver from the temporary directory and puts that directory on sys.p
 which should not happen inside the test process; AVL also writes to stdout.
 
     python tests/avl_reference.py OUT.json [--roll-damping WING] NC:NS:CSPACE:SSPACE [...]
+    python tests/avl_reference.py OUT.json --aileron NC:N1,N2,N3 [...]
 
 NC, NS: chordwise and spanwise vortex counts (NS per half); CSPACE, SSPACE: AVL spacing
 codes (1 cosine, 0 or -3 equal, 2 sine: dense at the tip of the half wing).
@@ -66,6 +74,38 @@ def geometry(wing, nc, ns, cspace, sspace, full_span=False):
     return GEOMETRY.format(title=title, iysym=0 if full_span else 1, sref=sref, cref=cref, nc=nc, cspace=cspace,
                            ns=ns, sspace=sspace, duplicate="YDUPLICATE\n0.0\n" if full_span else "", root=root,
                            tip=tip)
+
+
+#: the aileron wing's section stations (m) and the aileron's span, `--aileron`
+AILERON_STATIONS = (0.0, 6.2, 8.8, 10.0)
+
+
+def aileron_geometry(nc, counts):
+    """AVL geometry text of the `--aileron` wing with `counts` spanwise vortices per
+    interval of AILERON_STATIONS."""
+    text = ("Aileron wing\n0.0                 ! Mach\n0  0  0.0           ! iYsym iZsym Zsym\n"
+            "20.0  1.0  20.0     ! Sref Cref Bref\n0.0   0.0  0.0      ! Xref Yref Zref\n"
+            f"SURFACE\nWing\n{nc} 0.0\nYDUPLICATE\n0.0\n")
+    for j, y in enumerate(AILERON_STATIONS):
+        text += f"SECTION\n0.0  {y!r}  0.0  1.0  0.0" + (f"  {counts[j]} 1.0\n" if j < len(counts) else "\n")
+        if j in (1, 2):
+            text += "CONTROL\naileron  1.0  0.75  0.0 0.0 0.0  -1.0\n"
+    return text
+
+
+def aileron_rolling_moment(nc, counts):
+    """Cl per radian of aileron of the `--aileron` wing."""
+    from optvl import OVLSolver
+
+    clear_stale_library_link()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "wing.avl"
+        path.write_text(aileron_geometry(nc, counts))
+        solver = OVLSolver(geo_file=str(path))
+        solver.set_variable("alpha", 0.0)
+        solver.set_control_deflection("aileron", 1.0)
+        solver.execute_run()
+        return float(solver.get_total_forces()["Cl"]) * 180.0 / math.pi
 
 
 def clear_stale_library_link():
@@ -114,6 +154,14 @@ def parse_lattice(spec):
 
 
 def main(argv):
+    if len(argv) >= 2 and argv[1] == "--aileron":
+        results = []
+        for spec in argv[2:]:
+            nc, counts = spec.split(":")
+            counts = [int(c) for c in counts.split(",")]
+            results.append({"nc": int(nc), "counts": counts, "Cl_per_rad": aileron_rolling_moment(int(nc), counts)})
+        Path(argv[0]).write_text(json.dumps(results, indent=1))
+        return
     wing = None
     if len(argv) >= 2 and argv[1] == "--roll-damping":
         if len(argv) < 3:

@@ -369,8 +369,9 @@ def test_cases_on_two_threads_give_the_one_thread_design_in_case_order(wing, des
 def test_wingbox_mass_converges_with_the_mesh():
     # The small wing's 2.5 g pull-up on 8, 16 and 32 elements on the design mesh
     # (cosine spacing with AVL's collocation, partitions split at the aileron's edges,
-    # `build.DEFAULT_SPAN_SPACING`): measured 3458.8, 3403.8, 3399.1 kg, changes
-    # -1.6 % and -0.14 % (3595.7 at 4 elements, 3393.4 at 64). On uniform strips the
+    # `build.DEFAULT_SPAN_SPACING`, nested panel counts from 16 on, `build.panel_counts`):
+    # measured 3458.8, 3415.3, 3398.8 kg, changes -1.26 % and -0.48 % (3394.5 at 64:
+    # -0.13 %, the changes falling 3.8x per halving on the nested meshes). On uniform strips the
     # same design gave 3525.6, 3471.1, 3435.2 kg (-1.5 %, -1.0 %): the tip's
     # square-root loading keeps that lattice at first order (tests/test_vlm_validation.py). The walls themselves
     # converge at second order (tests/test_tapered_elements.py).
@@ -380,6 +381,23 @@ def test_wingbox_mass_converges_with_the_mesh():
     m = {n: float(design_aircraft(ac, n_span=n, refinement_passes=1).design.mass.wingbox_kg) for n in (8, 16, 32)}
     d1, d2 = m[16] / m[8] - 1, m[32] / m[16] - 1
     assert abs(d2) < 5e-3 and abs(d2) < 0.5 * abs(d1)
+
+
+def test_panel_counts_are_nested_proportional_and_refuse_too_few():
+    from jaxwing.design.build import BASE_PANELS, panel_counts
+
+    spans = [1.345, 3.179, 2.772, 2.22, 0.55, 3.003, 0.44, 0.32, 1.524]  # the Global Express, split at its aileron
+    k16 = panel_counts(spans, 16)
+    assert k16.sum() == 16 and k16.min() >= 1
+    np.testing.assert_array_equal(k16, [1, 3, 3, 2, 1, 3, 1, 1, 1])  # shares 16 s / sum(s), one each at least
+    for m in (2, 4, 8):  # every finer mesh of the family halves every panel
+        np.testing.assert_array_equal(panel_counts(spans, 16 * m), m * k16)
+    assert BASE_PANELS == 16
+    np.testing.assert_array_equal(panel_counts([6.0, 3.0, 1.0], 20), [12, 6, 2])  # exact shares
+    np.testing.assert_array_equal(panel_counts([6.0, 3.0, 1.0], 40), [24, 12, 4])
+    np.testing.assert_array_equal(panel_counts([5.0, 0.01, 0.01], 4), [2, 1, 1])  # the minimum taken back
+    with pytest.raises(JaxwingInputError, match="n_span: 2 panels for 3 partitions"):
+        panel_counts([1.0, 1.0, 1.0], 2)
 
 
 def test_design_refuses_a_bad_mesh_and_sizing_mode():

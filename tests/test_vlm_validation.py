@@ -318,6 +318,63 @@ def test_roll_damping_opposes_the_roll(aileron_wing):
     assert 0.88 < ratio < 1.0
 
 
+def _aileron_lattice_cl(counts, delta=1e-3):
+    """Cl per rad of aileron of tests/avl_reference.py's `--aileron` wing on our
+    lattice: the same sections, spanwise vortices per interval, cosine in each (AVL's
+    Sspace 1, with its collocation), 4 equal chordwise panels, full span."""
+    from jaxwing.aerodynamics.interface import Reference
+    from jaxwing.geometry.mesh import surface_mesh
+    from jaxwing.geometry.planform import ControlSurface, LiftingSurface, Partition
+
+    stations = (0.0, 6.2, 8.8, 10.0)
+    parts = [Partition(b - a, 1.0, 1.0, n_span=int(k)) for a, b, k in zip(stations[:-1], stations[1:], counts)]
+    ail = ControlSurface("aileron", 0.62, 0.88, hinge=0.75, antisymmetric=True, index=0)
+    mesh = surface_mesh(LiftingSurface("wing", [0, 0, 0], parts, controls=(ail,), n_chord=4, span_spacing="cosine",
+                                       symmetric=True), full_span=True)
+    ref = Reference(area=20.0, chord=1.0, span=20.0, point=jnp.zeros(3))
+    sol = VortexLattice(wake="body").solve((mesh,), flight_state(30.0, 1.2, alpha=0.0, control_deflections=[delta]),
+                                           ref)
+    return float(sol.loads.Cl) / delta
+
+
+def test_aileron_moment_converges_on_nested_meshes_like_avl(tmp_path):
+    """The rolling moment of an aileron (6.2 to 8.8 m of a 10 m rectangular half wing,
+    25 % chord) on the design meshes' panel counts (`design.build.panel_counts`: the
+    mesh of 2n halves every panel of the mesh of n), against AVL on the same lattices
+    (tests/avl_reference.py --aileron). Measured, Cl per rad at 16 / 32 / 64 panels
+    per half wing (10,4,2 / 20,8,4 / 40,16,8 per interval): AVL -0.262236, -0.263998,
+    -0.264419; the changes fall 4.2x per halving (second order). Counts rounded afresh
+    on every mesh, with one panel per interval first (9,4,3 / 19,9,4 / 39,17,8, the
+    rule before `panel_counts`), make AVL's moment non-monotone: -0.267477, -0.263567,
+    -0.264358. Ours on the nested lattices: -0.262358, -0.264017, -0.264423 (4.6e-4,
+    7e-5, 1.5e-5 from AVL); asserted: within 1e-3 on every lattice, converging alike.
+    pytest.importorskip("optvl", reason="AVL (pip install optvl, in the test extra) is not installed")
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from jaxwing.design.build import panel_counts
+
+    nested = [panel_counts([6.2, 2.6, 1.2], n) for n in (16, 32, 64)]
+    np.testing.assert_array_equal(nested[1], 2 * nested[0])
+    np.testing.assert_array_equal(nested[2], 4 * nested[0])
+    fresh = [(9, 4, 3), (19, 9, 4), (39, 17, 8)]
+    out = tmp_path / "avl.json"
+    specs = [f"4:{','.join(str(int(k)) for k in c)}" for c in (*nested, *fresh)]
+    run = subprocess.run([sys.executable, str(Path(__file__).with_name("avl_reference.py")), str(out), "--aileron",
+                          *specs], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    avl = np.array([r["Cl_per_rad"] for r in json.loads(out.read_text())])
+    ours = np.array([_aileron_lattice_cl(c) for c in nested])
+    np.testing.assert_allclose(ours, avl[:3], rtol=1e-3)
+    for cl in (ours, avl[:3]):
+        d = np.diff(cl)
+        assert np.all(cl < 0) and d[0] * d[1] > 0 and abs(d[1]) < abs(d[0]) / 3  # monotone, order > 1.5
+    d = np.diff(avl[3:])
+    assert d[0] * d[1] < 0  # fresh rounding: not monotone
+
+
 # ------------------------------------------------------------- camber (sign check)
 
 

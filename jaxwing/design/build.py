@@ -226,8 +226,7 @@ DEFAULT_SPAN_SPACING = "cosine"
 def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None, span_spacing: str | None = None):
     """A copy of `aircraft` whose surfaces have `n_span` spanwise panels (= beam
     elements) in total, spread over the partitions (split at the control edges first,
-    `split_at_controls`) in proportion to their span (at least one each, largest
-    remainders first), `n_chord` chordwise panels, and the
+    `split_at_controls`) by `panel_counts`, `n_chord` chordwise panels, and the
     spanwise spacing `span_spacing` (one of `jaxwing.geometry.planform.SPACINGS`;
     None: `DEFAULT_SPAN_SPACING` where `n_span` is given, else the file's). Equal
     numbers give models of equal array shapes across aircraft (one compilation)."""
@@ -240,15 +239,41 @@ def with_mesh(aircraft, n_span: int | None = None, n_chord: int | None = None, s
             if n_span < len(parts):
                 raise JaxwingInputError(f"n_span: {n_span} panels for surface {s.name!r} of {len(parts)} partitions; "
                                         "need at least one per partition")
-            spans = np.array([p.span_m for p in parts])
-            share = 1 + (n_span - len(parts)) * spans / spans.sum()
-            k = np.floor(share).astype(int)
-            for i in np.argsort(-(share - k))[: n_span - k.sum()]:
-                k[i] += 1
+            k = panel_counts([p.span_m for p in parts], n_span)
             parts = tuple(dc.replace(p, n_span=int(n)) for p, n in zip(parts, k))
         surfaces.append(dc.replace(s, partitions=parts, n_chord=s.n_chord if n_chord is None else int(n_chord),
                                    spacing=span_spacing or (s.spacing if n_span is None else DEFAULT_SPAN_SPACING)))
     return dc.replace(aircraft, surfaces=tuple(surfaces))
+
+
+#: the coarsest panel count whose proportions finer meshes keep (`panel_counts`)
+BASE_PANELS = 16
+
+
+def panel_counts(spans_m, n: int) -> np.ndarray:
+    """(p,) panels per partition, `n` in all.
+
+    A mesh of 2n panels halves every panel of the mesh of n (per partition, in the
+    spacing parameter), so a refinement study refines every partition alike and the
+    error falls at the method's rate: for even n with n / 2 >= max(`BASE_PANELS`, p)
+    the counts are twice those of n / 2. Otherwise they are in proportion to the spans,
+    largest remainders first, at least one each (taken back from the partitions most
+    above their share). Counts rounded afresh on every mesh change the relative
+    resolution of short partitions (the slivers next to an aileron edge stay at one
+    panel from 16 to 48 panels), which leaves the aileron's rolling moment
+    non-monotone in n, in AVL as in jaxwing (docs/validation.md)."""
+    spans = np.asarray(spans_m, float)
+    if n < len(spans):
+        raise JaxwingInputError(f"n_span: {n} panels for {len(spans)} partitions; need at least one per partition")
+    if n % 2 == 0 and n // 2 >= max(BASE_PANELS, len(spans)):
+        return 2 * panel_counts(spans, n // 2)
+    share = n * spans / spans.sum()
+    k = np.maximum(np.floor(share).astype(int), 1)
+    while k.sum() > n:
+        k[np.argmax(np.where(k > 1, k - share, -np.inf))] -= 1
+    for i in np.argsort(-(share - k), kind="stable")[: n - k.sum()]:
+        k[i] += 1
+    return k
 
 
 def split_at_controls(surface) -> tuple:
