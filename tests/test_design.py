@@ -103,6 +103,27 @@ def test_warm_started_step_finds_the_same_equilibrium(wing, design):
     np.testing.assert_allclose(np.asarray(warm.thicknesses.upper_skin), np.asarray(cold.thicknesses.upper_skin), rtol=1e-6)
 
 
+def test_a_warm_start_outside_the_basin_is_retried_from_rest(wing, design):
+    """A start the Newton diverges from (here every node displaced 50 m upward and
+    alpha 40 deg: the start of a far-off structure's equilibrium stands for it) is
+    retried from the jig shape and gives the equilibrium from rest, not an error; the
+    batched analysis does the same."""
+    from jaxwing.design.sizing import analyse_cases
+
+    _, dm = wing
+    t = design.case_results[0].thicknesses
+    cold = analyse_case(dm, _case("pullup", 2.5), t)
+    q_bad = np.zeros_like(np.asarray(cold.q_nodes))
+    q_bad[:, 2] = 50.0
+    warm = analyse_case(dm, _case("pullup", 2.5), t, alpha0=0.7, q0=q_bad)
+    assert warm.alpha_rad == pytest.approx(cold.alpha_rad, rel=1e-7)
+    np.testing.assert_allclose(np.asarray(warm.q_nodes), np.asarray(cold.q_nodes), rtol=0,
+                               atol=1e-7 * cold.tip_deflection_m)
+    both = analyse_cases(dm, [_case("pullup", 2.5), _case("light_pullup", 2.0, mass=50000.0, fuel=0.0)], [t, t],
+                         alpha0=[0.7, cold.alpha_rad], q0=[q_bad, cold.q_nodes])
+    assert both[0].alpha_rad == pytest.approx(cold.alpha_rad, rel=1e-7)
+
+
 def test_internal_forces_balance_lift_and_inertial_relief(wing, design):
     # Global equilibrium, independent of the section rules. (1) The dead loads are n g
     # times everything the half wing carries (wingbox, secondary + ribs, half the

@@ -201,8 +201,9 @@ def analyse_cases(dm: DesignModel, cases, ts, aero=None, *, k_e=SEED_K_E, t_min=
                   alpha0=None, q0=None) -> list[CaseResult]:
     """`analyse_case` for several cases in one batched call: case i on half-wing
     thicknesses `ts[i]`. Every case must be runnable on `dm` (antisymmetric ones need
-    the full-span model). Raises `JaxwingInputError` naming the first case whose
-    equilibrium does not converge."""
+    the full-span model). A warm start that fails is retried from the jig shape;
+    raises `JaxwingInputError` naming the first case whose equilibrium does not
+    converge from there."""
     aero = aero or default_aero()
     cases = list(cases)
     for c in cases:
@@ -220,8 +221,13 @@ def analyse_cases(dm: DesignModel, cases, ts, aero=None, *, k_e=SEED_K_E, t_min=
         t_new, ef, alpha, q, loads, (status, steps, res, q_div, q_inf, _, _) = _analyse_batch(
             _static_free(dm), stacked, tt, aero, jnp.asarray(k_e, float), jnp.asarray(t_min, float), a0, q_start)
     status, steps, res = np.asarray(status), np.asarray(steps), np.asarray(res)
+    warm = alpha0 is not None or q0 is not None
+    retry = [i for i in range(len(cases)) if int(status[i]) != 0] if warm else []
+    # a failed warm start is retried from the jig shape, as in `analyse_case`
+    cold = dict(zip(retry, analyse_cases(dm, [cases[i] for i in retry], [ts[i] for i in retry], aero, k_e=k_e,
+                                         t_min=t_min))) if retry else {}
     for i, c in enumerate(cases):
-        if int(status[i]) != 0:
+        if int(status[i]) != 0 and i not in cold:
             raise JaxwingInputError(
                 f"load case {c.name!r}: the trimmed aeroelastic equilibrium did not converge "
                 f"(status {int(status[i])}, {int(steps[i])} steps, residual {float(res[i]):.3g}); "
@@ -239,7 +245,7 @@ def analyse_cases(dm: DesignModel, cases, ts, aero=None, *, k_e=SEED_K_E, t_min=
         out.append(CaseResult(c.name, fold_half(dm, _index_t(t_new, i)), efi, float(alpha[i]), float(qi[-1, 2]),
                               root_m, q_nodes=qi, aero_loads=jax.tree.map(lambda a: a[i], loads),
                               divergence_pressure_pa=float(q_div[i]), dynamic_pressure_pa=float(q_inf[i])))
-    return out
+    return [cold.get(i, r) for i, r in enumerate(out)]
 
 
 def _next_iterate(t, g, previous, t_min):
@@ -310,18 +316,29 @@ def analyse_case(dm: DesignModel, case: LoadCase, t: WingboxThicknesses, aero=No
     `alpha0` (rad), `q0` ((n_nodes, 6) node DOFs of `dm`) and, for a roll case, `roll0`
     (its roll rate or acceleration): the Newton's start.
 
-    Raises `JaxwingInputError` naming the case when the equilibrium does not converge."""
+    A warm start that does not converge is retried from the jig shape (zero
+    displacements, alpha and roll unknown): the start of another structure's
+    equilibrium can lie outside the Newton's basin (the C-wing's 1 g cruise on the
+    merged structure, 64 elements, diverged from its own design's equilibrium and
+    converges from rest). Raises `JaxwingInputError` naming the case when the
+    equilibrium from rest does not converge either."""
     aero = aero or default_aero()
     check_case_model(case, dm.full_span)
     t = unfold_half(dm, t)
-    a0 = jnp.asarray(0.0 if alpha0 is None else alpha0, float)
-    q_start = jnp.zeros((dm.aero.structure.n_nodes, 6)) if q0 is None else jnp.asarray(q0, float)
-    r0 = jnp.asarray(0.0 if roll0 is None else roll0, float) if case.kind in ROLL_TRIM_KINDS else None
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # Prandtl-Glauert above M 0.7: stated in the docs
-        t_new, ef, alpha, q, loads, (status, steps, res, q_div, q_inf, p, p_dot) = _analyse_core(
-            _static_free(dm), program_case(case), t, aero, jnp.asarray(k_e, float), jnp.asarray(t_min, float), a0,
-            q_start, r0)
+    roll = case.kind in ROLL_TRIM_KINDS
+
+    def solve(alpha0, q0, roll0):
+        a0 = jnp.asarray(0.0 if alpha0 is None else alpha0, float)
+        q_start = jnp.zeros((dm.aero.structure.n_nodes, 6)) if q0 is None else jnp.asarray(q0, float)
+        r0 = jnp.asarray(0.0 if roll0 is None else roll0, float) if roll else None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # Prandtl-Glauert above M 0.7: stated in the docs
+            return _analyse_core(_static_free(dm), program_case(case), t, aero, jnp.asarray(k_e, float),
+                                 jnp.asarray(t_min, float), a0, q_start, r0)
+
+    t_new, ef, alpha, q, loads, (status, steps, res, q_div, q_inf, p, p_dot) = solve(alpha0, q0, roll0)
+    if int(status) != 0 and not (alpha0 is None and q0 is None and roll0 is None):
+        t_new, ef, alpha, q, loads, (status, steps, res, q_div, q_inf, p, p_dot) = solve(None, None, None)
     if int(status) != 0:
         raise JaxwingInputError(
             f"load case {case.name!r}: the trimmed aeroelastic equilibrium did not converge "
