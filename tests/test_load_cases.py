@@ -348,9 +348,7 @@ def test_roll_acceleration_of_a_rigid_wing_balances_the_aileron_couple_exactly()
 
 def test_roll_cases_need_an_aileron():
     # the test wing without its aileron: every roll case is refused by name
-    import tomllib
-
-    from jaxwing.aircraft import parse_aircraft
+    from jaxwing.aircraft import parse_aircraft, tomllib  # tomli on Python 3.10
     from test_aircraft_files import BASE
 
     d = tomllib.loads(BASE)
