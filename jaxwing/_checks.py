@@ -22,10 +22,11 @@ A traced check only runs if its returned value is used: `x = check_positive("x",
 never a bare `check_positive("x", x)`, whose check a JAX transformation drops.
 
 How a failed run-time check reaches the user:
-* in a public entry point called under `jax.grad` or `jax.vmap` (no outer jit), the
-  check runs while that function runs; `leading_message` catches equinox's error there
-  and raises `JaxwingInputError` (or the entry point's own solver error) with
-  jaxwing's message alone;
+* under `jax.grad` or `jax.vmap` with no outer jit, a check runs where it is reached:
+  `run_time_check` and `run_time_checks` raise `JaxwingInputError` with jaxwing's
+  message alone there; a check inside one of jaxwing's own compiled programs fails
+  when that program runs, and the public entry point around it (`leading_message`)
+  raises `JaxwingInputError` (or the entry point's own solver error) likewise;
 * inside an outer `jax.jit`, the check runs when the compiled program runs, outside
   every jaxwing frame: the error is XLA's (`JaxRuntimeError`, or a `ValueError`), and
   jaxwing's message is in its text after XLA's traceback of the callback. Wrapping the
@@ -76,9 +77,22 @@ def trusted_inputs():
         _TRUSTED.reset(token)
 
 
+def _leading(check):
+    """`check()`, an `equinox` error check; one that fails at once (under `jax.grad` or
+    `jax.vmap` with no outer jit, where a check runs as it is reached) is raised as
+    `JaxwingInputError` with jaxwing's message alone, without equinox's text before it."""
+    try:
+        return check()
+    except (RuntimeError, ValueError) as e:
+        msg = equinox_message(e)
+        if msg is None:
+            raise
+        raise JaxwingInputError(msg) from None
+
+
 def run_time_check(x, pred, msg: str):
     """`equinox.error_if(x, pred, msg)`, or `x` itself inside `trusted_inputs()`."""
-    return x if _TRUSTED.get() else eqx.error_if(x, pred, msg)
+    return x if _TRUSTED.get() else _leading(lambda: eqx.error_if(x, pred, msg))
 
 
 def run_time_checks(x, conditions):
@@ -90,7 +104,7 @@ def run_time_checks(x, conditions):
     bad = jnp.stack([jnp.any(p) for p, _ in conditions])
     # under vmap equinox reports the largest index over the batch: a passing member's
     # argmax is 0, so the message is always that of a failed check
-    return eqx.branched_error_if(x, jnp.any(bad), jnp.argmax(bad), [m for _, m in conditions])
+    return _leading(lambda: eqx.branched_error_if(x, jnp.any(bad), jnp.argmax(bad), [m for _, m in conditions]))
 
 
 def finite_conditions(name: str, x) -> list:
@@ -102,6 +116,26 @@ def positive_conditions(name: str, x, *, allow_zero: bool = False) -> list:
     """The conditions of `check_positive` (finite, then the sign) for `run_time_checks`."""
     word = "non-negative" if allow_zero else "positive"
     return finite_conditions(name, x) + [(jnp.any(x < 0) if allow_zero else jnp.any(x <= 0), f"{name}: must be {word}")]
+
+
+def tied_checks(anchor, items):
+    """`(anchor, values)` with each of `items`, (name, value, kind) with kind "finite"
+    or "positive", checked: concrete values as `check_finite` / `check_positive` check
+    them (raising in Python), traced ones by one run-time check tied to `anchor` as
+    well as to the values. For inputs that a result may not use (a reference length,
+    the deflection of a control no panel carries): XLA drops them from the compiled
+    program, and a check tied to them alone with them; `anchor` is a value every
+    result uses (the angle of attack)."""
+    values, conditions = [], []
+    for name, v, kind in items:
+        if _is_concrete(v):
+            values.append(check_positive(name, v) if kind == "positive" else check_finite(name, v))
+        else:
+            values.append(v)
+            conditions += positive_conditions(name, v) if kind == "positive" else finite_conditions(name, v)
+    if not conditions:
+        return anchor, tuple(values)
+    return run_time_checks((anchor, tuple(values)), conditions)
 
 
 def check_finite(name: str, x):

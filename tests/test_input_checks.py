@@ -137,3 +137,24 @@ def test_negative_mach_raises_under_grad():
     with pytest.raises(JaxwingInputError) as info:
         jax.grad(cl)(-0.3)
     assert str(info.value) == "flight.mach: must lie in [0.0, inf]"
+
+
+@pytest.mark.parametrize("build", ["surface_mesh", "elastic_axis", "material_area"])
+def test_under_grad_geometry_and_sections_lead_with_jaxwings_message(build):
+    """Checks inside jaxwing's own compiled geometry programs (a planform's span) and
+    in the section functions (walls thicker than the box) under the user's grad: the
+    error is jaxwing's message alone, not equinox's text before it (issue 31 item 10)."""
+    from jaxwing.geometry import LiftingSurface, Partition, elastic_axis, surface_mesh
+    from jaxwing.structures.section import WingboxGeometry, WingboxThicknesses, material_area
+
+    def f(x):
+        if build == "material_area":
+            return material_area(WingboxGeometry(2.0, 0.12), WingboxThicknesses(x, x, 1e-3, 1e-3))
+        s = LiftingSurface("w", [0, 0, 0], [Partition(x, 1.0, n_span=4)], n_chord=1)
+        return surface_mesh(s).vertices.sum() if build == "surface_mesh" else elastic_axis(s).nodes.sum()
+
+    good, bad = (2e-3, 0.2) if build == "material_area" else (3.0, -3.0)
+    assert np.isfinite(float(jax.grad(f)(good)))
+    with pytest.raises(JaxwingInputError) as info:
+        jax.grad(f)(bad)
+    assert str(info.value).startswith("wingbox cavity height" if build == "material_area" else "surface 'w': ")

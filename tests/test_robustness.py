@@ -10,9 +10,10 @@ structure trims to the rigid lattice's alpha and loads.
 
 Invalid random inputs through the definition-file reader (`parse_aircraft` on a
 mutated document) and the public constructors (`WingboxGeometry`,
-`WingboxThicknesses`, `beam_model`, `flight_state` into a VLM solve), as given and under
-jax.jit, jax.vmap and jax.grad: always a `JaxwingInputError` naming the input (under an
-outer jit: XLA's error with jaxwing's message in it, `equinox_message`), never a number.
+`WingboxThicknesses`, `Material`, `beam_model`, `flight_state` into a VLM solve), as
+given and under jax.jit, jax.vmap and jax.grad: always a `JaxwingInputError` naming the
+input (under an outer jit: XLA's error with jaxwing's message in it, `equinox_message`),
+never a number.
 
 Every example of a property has the same array shapes (6 spanwise, 2 chordwise panels;
 6 beam elements), so each property compiles once. Profiles (JAXWING_HYPOTHESIS,
@@ -39,6 +40,7 @@ from jaxwing.coupling.equilibrium import AeroelasticModel, solve_aeroelastic
 from jaxwing.geometry import LiftingSurface, Partition, elastic_axis, mesh_beam_map, surface_mesh
 from jaxwing.structures.loads import Loads, point_load
 from jaxwing.structures.model import beam_model
+from jaxwing.structures.material import Material
 from jaxwing.structures.section import WingboxGeometry, WingboxThicknesses
 from jaxwing.structures.solve import linear_solve
 from jaxwing.structures.stiffness import SectionStiffness
@@ -313,32 +315,49 @@ def _flight(x):
     return VLM(MESH, fl, REF).CL
 
 
-@pytest.mark.xfail(strict=True, reason="under jax.jit a run-time check whose checked value the result does not "
-                   "use only logs its failure (jax.pure_callback failed) and the number comes back: here the "
-                   "deflection of a control no panel belongs to (jaxwing/aerodynamics/vlm.py, _validate)")
-def test_an_unused_nan_control_deflection_under_jit_is_refused():
+@pytest.mark.parametrize("method", ["vlm", "lifting line"])
+@pytest.mark.parametrize("what, message", [
+    ("deflection", "flight.control_deflections: must be finite (NaN or inf found)"),
+    ("chord", "reference.chord: must be finite (NaN or inf found)"),
+    ("span", "reference.span: must be finite (NaN or inf found)")])
+def test_a_nan_input_the_result_does_not_use_is_refused_under_jit(method, what, message):
+    """Under jax.jit XLA drops an input the result does not use, and a check tied to it
+    alone: the deflection of a control no panel carries, the reference chord and span
+    of CL. Their checks are tied to alpha too, which every result uses."""
     mesh = rectangle(8.0, 1.0, 1, 4, half=False)  # no control panels
+    aero = VLM if method == "vlm" else LL
 
-    def cl(d):
-        return VLM(mesh, flight_state(50.0, 1.2, alpha=0.05, control_deflections=[d]), REF).CL
+    def cl(x):
+        d = x if what == "deflection" else 0.0
+        ref = Reference(REF.area, x if what == "chord" else REF.chord, x if what == "span" else REF.span, REF.point)
+        return aero(mesh, flight_state(50.0, 1.2, alpha=0.05, control_deflections=[d]), ref).CL
 
+    f = jax.jit(cl)
+    assert math.isfinite(float(f(0.0 if what == "deflection" else 1.0)))
     with pytest.raises(Exception) as e:
-        jax.block_until_ready(jax.jit(cl)(math.nan))
-    assert equinox_message(e.value) == "flight.control_deflections: must be finite (NaN or inf found)"
+        jax.block_until_ready(f(math.nan))
+    assert equinox_message(e.value) == message
 
 
 BAD_FLIGHT = [(0, [0.0, -50.0, math.nan, math.inf]), (1, [0.0, -1.2, math.nan]), (2, [math.nan, math.inf]),
               (3, [math.nan]), (4, [-0.3, 1.0, 1.5, math.nan]), (5, [math.nan, -math.inf])]
 
+def _material(x):
+    m = Material(x[0], x[1], x[2], x[3], x[4], x[5])
+    return m.E + m.G + m.rho + m.sigma_yield + m.safety_factor + m.shear_yield_ratio
+
+
 TARGETS = {
     "WingboxGeometry": (_box, _good_box(), BAD_BOX),
+    "Material": (_material, np.array([7e10, 2.7e10, 2800.0, 3.5e8, 1.5, 0.6]),
+                 [(i, [0.0, -1.0, math.nan]) for i in range(6)] + [(5, [1.5])]),
     "WingboxThicknesses": (_walls, np.array([4e-3, 4e-3, 3e-3, 3e-3]),
                            [(i, [0.0, -1e-3, math.nan, math.inf]) for i in range(4)]),
     "beam_model": (_beam, np.array([1e9, 2e5, 2e5, 4e5]), [(i, [0.0, -2e5, math.nan, math.inf]) for i in range(4)]),
     "flight_state into a VLM solve": (_flight, np.array([50.0, 1.2, 0.05, 0.0, 0.3, 0.0]), BAD_FLIGHT),
 }
 #: the words every message of a target leads with (the input it names)
-NAMES = {"WingboxGeometry": ("WingboxGeometry",), "WingboxThicknesses": ("WingboxThicknesses",),
+NAMES = {"WingboxGeometry": ("WingboxGeometry",), "WingboxThicknesses": ("WingboxThicknesses",), "Material": ("Material",),
          "beam_model": ("section.",), "flight_state into a VLM solve": ("flight.", "flight ")}
 _COMPILED = {}
 
@@ -376,7 +395,8 @@ def test_invalid_inputs_to_public_constructors_never_give_a_number(target, kind)
             out = jax.block_until_ready(g(jnp.asarray(x)))
         except JaxwingInputError as e:
             msg = str(e)
-        except Exception as e:  # XLA's or equinox's error, jaxwing's message inside
+        except Exception as e:  # under the user's jit: XLA's error, jaxwing's message inside
+            assert kind == "jit", f"{kind}: {type(e).__name__} does not lead with jaxwing's message: {str(e)[:200]}"
             msg = equinox_message(e)
             assert msg is not None, f"{type(e).__name__}: {e}"
         else:

@@ -78,7 +78,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from jaxwing._checks import JaxwingInputError, check_finite, check_positive, check_range, leading_message
+from jaxwing._checks import JaxwingInputError, check_finite, check_positive, check_range, leading_message, tied_checks
 from jaxwing._status import MAX_STEPS_REACHED as MAX_ITERATIONS
 from jaxwing._status import NONFINITE, POST_STALL
 from jaxwing._status import SUCCESSFUL as SUCCESS
@@ -211,14 +211,18 @@ def _validate(meshes, flight, reference, n_controls_needed):
     f = flight
     mach = check_range("flight.mach (Prandtl-Glauert needs 0 <= M < 1)", f.mach, -1.0, 1.0,
                        inclusive=False)
+    # the checks of inputs a result may not use (the deflection of a control no strip
+    # carries, the reference lengths of CL) tied to alpha too, which every result uses
+    r = reference
+    alpha, (deflections, *ref) = tied_checks(check_finite("flight.alpha", f.alpha), [
+        ("flight.control_deflections", f.control_deflections, "finite"), ("reference.area", r.area, "positive"),
+        ("reference.chord", r.chord, "positive"), ("reference.span", r.span, "positive"),
+        ("reference.point", r.point, "finite")])
     flight = FlightState(
         check_positive("flight.airspeed", f.airspeed), check_positive("flight.density", f.density),
-        check_finite("flight.alpha", f.alpha), check_finite("flight.beta", f.beta),
-        check_positive("flight.mach", mach, allow_zero=True), check_finite("flight.rates", f.rates),
-        check_finite("flight.control_deflections", f.control_deflections))
-    r = reference
-    reference = Reference(check_positive("reference.area", r.area), check_positive("reference.chord", r.chord),
-                          check_positive("reference.span", r.span), check_finite("reference.point", r.point))
+        alpha, check_finite("flight.beta", f.beta),
+        check_positive("flight.mach", mach, allow_zero=True), check_finite("flight.rates", f.rates), deflections)
+    reference = Reference(*ref)
     checked = []
     for k, m in enumerate(meshes):
         nc, ns = m.shape

@@ -77,6 +77,7 @@ from jaxtyping import Array, Float, Int
 
 from jaxwing._checks import (
     JaxwingInputError, check_finite, check_positive, check_range, check_shape, leading_message, run_time_check,
+    tied_checks,
 )
 from jaxwing._lapack import BATCHED_LAPACK_CAN_HANG, one_at_a_time
 from jaxwing._status import BEYOND_VALIDITY, SUCCESSFUL
@@ -667,10 +668,12 @@ def _validate(method: VortexLattice, meshes, flight: FlightState, reference: Ref
     that under a JAX transformation the `equinox.error_if` checks stay in the graph."""
     meshes, flight = _validate_meshes_flight(method, meshes, flight)
     check_shape("reference.point", reference.point, (3,))
-    reference = eqx.tree_at(
-        lambda r: (r.area, r.chord, r.span, r.point), reference,
-        (check_positive("reference.area", reference.area), check_positive("reference.chord", reference.chord),
-         check_positive("reference.span", reference.span), check_finite("reference.point", reference.point)))
+    # tied to alpha too: a result that uses no reference length (CL) drops a check of them alone
+    alpha, checked_ref = tied_checks(flight.alpha, [
+        ("reference.area", reference.area, "positive"), ("reference.chord", reference.chord, "positive"),
+        ("reference.span", reference.span, "positive"), ("reference.point", reference.point, "finite")])
+    flight = eqx.tree_at(lambda f: f.alpha, flight, alpha)
+    reference = eqx.tree_at(lambda r: (r.area, r.chord, r.span, r.point), reference, checked_ref)
     return meshes, flight, reference
 
 
@@ -715,11 +718,14 @@ def _validate_meshes_flight(method: VortexLattice, meshes, flight: FlightState):
         beta = _check_zero("flight.beta", beta, why)
         rates = _check_zero("flight.rates[0] (roll) and rates[2] (yaw)", rates * jnp.array([1.0, 0.0, 1.0]), why) + \
             rates * jnp.array([0.0, 1.0, 0.0])
+    # the deflections' check tied to alpha too: a control that no panel carries drops
+    # out of the compiled program, and a check of its deflection alone with it
+    alpha, (deflections,) = tied_checks(check_finite("flight.alpha", flight.alpha),
+                                        [("flight.control_deflections", flight.control_deflections, "finite")])
     flight = eqx.tree_at(
         lambda f: (f.airspeed, f.density, f.alpha, f.beta, f.mach, f.rates, f.control_deflections), flight,
         (check_positive("flight.airspeed", flight.airspeed), check_positive("flight.density", flight.density),
-         check_finite("flight.alpha", flight.alpha), beta, mach, rates,
-         check_finite("flight.control_deflections", flight.control_deflections)))
+         alpha, beta, mach, rates, deflections))
     return tuple(checked), flight
 
 

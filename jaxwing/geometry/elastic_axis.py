@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from jaxwing._checks import JaxwingInputError, run_time_check, trusted_inputs
+from jaxwing._checks import JaxwingInputError, leading_message, run_time_check, trusted_inputs
 from jaxwing.geometry.mesh import _MIRROR, span_stations, station_edges
 from jaxwing.geometry.planform import LiftingSurface, checked_on_host, sections
 
@@ -120,6 +120,7 @@ def _structure(surface: LiftingSurface, k: int):
     return part, t, node_st, elem_of_station
 
 
+@leading_message()
 def elastic_axis(surface: LiftingSurface, strips_per_element: int = 1, full_span: bool = False) -> ElasticAxis:
     """The beam line of a surface (see the module docstring).
 

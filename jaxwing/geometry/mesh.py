@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from jaxwing._checks import JaxwingInputError, run_time_check, trusted_inputs
+from jaxwing._checks import JaxwingInputError, leading_message, run_time_check, trusted_inputs
 from jaxwing.aerodynamics.interface import SurfaceMesh
 from jaxwing.geometry.planform import SPACINGS, LiftingSurface, _concrete, checked_on_host, sections
 
@@ -168,6 +168,7 @@ def _mesh_arrays(surface: LiftingSurface, mode: str, trusted: bool):
     return full, covered, off_plane
 
 
+@leading_message()
 def _checked(surface: LiftingSurface, mode: str):
     """Mesh arrays, with a control that covers no panel, or a full-span mesh of a
     surface whose root is off the plane y = 0, raised as an error (at run time under
