@@ -7,6 +7,8 @@ trimmed one (`throw=False`), the staggered loop and the naive re-assembly; stiff
 densities and targets change as arrays, not shapes.
 """
 
+import re
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -14,7 +16,7 @@ import numpy as np
 import pytest
 from conftest import richardson_fd
 
-from jaxwing._checks import JaxwingInputError
+from jaxwing._checks import JaxwingInputError, equinox_message
 from jaxwing._lapack import BATCHED_LAPACK_CAN_HANG
 from jaxwing.aerodynamics.airfoil import LinearAirfoil
 from jaxwing.aerodynamics.interface import Reference, flight_state
@@ -409,6 +411,53 @@ def test_bad_input_is_refused():
         solve_aeroelastic(m, AERO, FLIGHT, Loads.zeros(m.structure), lift_target=0.0)
     with pytest.raises(JaxwingInputError, match="flight.density"):
         solve_aeroelastic(m, AERO, _flight(-1.0), Loads.zeros(m.structure))
+
+
+_CHANGED = {"GJ": lambda m: m.structure.section.GJ, "reference.area": lambda m: m.reference.area,
+            "reference.chord": lambda m: m.reference.chord}
+
+
+@pytest.mark.parametrize("where, value, message", [("GJ", -2e5, "section.GJ: must be positive"),
+                                                   ("reference.area", np.nan, "model.reference.area: must be finite"),
+                                                   ("reference.chord", -1.0, "model.reference.chord: must be positive")])
+def test_a_model_changed_after_it_was_built_is_checked_again(where, value, message):
+    """Arrays of a model replaced after it was built (eqx.tree_at, as an optimiser does)
+    are checked where the coupled solve and the divergence eigenproblem start, as the
+    beam solves check them (issue 31 item 1): a negative GJ gave a tip deflection and
+    a q_D, a NaN reference area "diverged", a negative reference chord a number."""
+    m = _model()
+    get = _CHANGED[where]
+    changed = eqx.tree_at(get, m, jnp.zeros_like(get(m)) + value)
+    with pytest.raises(JaxwingInputError, match="^" + re.escape(message)):
+        _solve(changed)
+    with pytest.raises(JaxwingInputError, match="^" + re.escape(message)):
+        divergence_dynamic_pressure(changed, AERO, FLIGHT)
+
+
+def test_a_model_changed_under_jit_is_checked_in_the_compiled_solve():
+    m = _model()
+    get = _CHANGED["GJ"]
+    f = jax.jit(lambda gj: _solve(eqx.tree_at(get, m, jnp.zeros_like(get(m)) + gj)).q[-1, 2])
+    with pytest.raises(Exception) as info:
+        jax.block_until_ready(f(-2e5))
+    assert equinox_message(info.value) == "section.GJ: must be positive"
+
+
+def test_under_grad_the_coupled_solve_leads_with_jaxwings_message():
+    m = _model()
+
+    def tip(v):
+        return _solve(m, flight_state(v, RHO, alpha=0.05, control_deflections=[0.0])).q[-1, 2]
+
+    with pytest.raises(JaxwingInputError) as info:
+        jax.grad(tip)(np.nan)
+    assert str(info.value) == "flight.airspeed: must be finite (NaN or inf found)"
+
+
+def test_divergence_refuses_traced_inputs_naming_itself():
+    """A host eigenproblem: under vmap (or jit, grad) it raised TracerArrayConversionError."""
+    with pytest.raises(JaxwingInputError, match="^divergence_dynamic_pressure: an eigenvalue problem on the host"):
+        jax.vmap(lambda gj: divergence_dynamic_pressure(_model(GJ=gj), AERO, FLIGHT))(jnp.array([2e5, 3e5]))
 
 
 def test_gradients_match_finite_differences_and_forward_mode():

@@ -136,7 +136,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from jaxwing._checks import JaxwingInputError, check_finite, check_positive
+from jaxwing._checks import JaxwingInputError, check_finite, check_positive, leading_message, tied_checks
 from jaxwing._lapack import one_at_a_time
 from jaxwing._status import (  # noqa: F401  (re-exported: the coupled solve's status codes)
     ABOVE_DIVERGENCE,
@@ -165,7 +165,7 @@ from jaxwing.aerodynamics.vlm import (
 )
 from jaxwing.coupling.transfer import MeshBeamMap, deform_mesh, deform_stations, nodal_loads, station_loads, station_states
 from jaxwing.structures.loads import Loads, dead_loads, follower_loads
-from jaxwing.structures.model import BeamModel
+from jaxwing.structures.model import BeamModel, check_section
 from jaxwing.structures.solve import _element_tangents, internal_forces
 
 # The status codes: jaxwing's one enumeration (`jaxwing._status.Status`); 6 is the
@@ -1193,13 +1193,30 @@ def _is_vlm(aero) -> bool:
     return hasattr(aero, "influence") and hasattr(aero, "check_inputs")
 
 
+def checked_structure(model: AeroelasticModel) -> AeroelasticModel:
+    """`model` with its structure's nodes and section checked again (as the beam solves
+    do), and its reference: a model's arrays may have been replaced since `beam_model`
+    checked them (`eqx.tree_at`, a traced design variable), and the reference reaches
+    the coefficients only (the VLM in the coupled solve runs unchecked), so its check is
+    tied to the nodes, which every result uses. Under a transformation the run-time
+    checks are tied to the returned model, which the caller must use."""
+    S, r = model.structure, model.reference
+    nodes, reference = tied_checks(check_finite("model.structure.nodes", S.nodes), [
+        ("model.reference.area", r.area, "positive"), ("model.reference.chord", r.chord, "positive"),
+        ("model.reference.span", r.span, "positive"), ("model.reference.point", r.point, "finite")])
+    return eqx.tree_at(lambda m: (m.structure.nodes, m.structure.section, m.reference.area, m.reference.chord,
+                                  m.reference.span, m.reference.point), model,
+                       (nodes, check_section(S.section, S.n_elements), *reference))
+
+
 def _validate(model, flight, dead, lift_target):
-    """(flight, dead, lift_target) checked (under a transformation, with the run-time
-    checks attached: the checked values must be the ones used)."""
+    """(model, flight, dead, lift_target) checked (under a transformation, with the
+    run-time checks attached: the checked values must be the ones used)."""
     if not isinstance(model, AeroelasticModel):
         raise JaxwingInputError(f"model: expected an AeroelasticModel, got {type(model).__name__}")
     if not isinstance(dead, Loads):
         raise JaxwingInputError(f"dead_loads: expected a jaxwing.structures.loads.Loads, got {type(dead).__name__}")
+    model = checked_structure(model)
     dead = dead.check()
     flight = eqx.tree_at(lambda f: (f.airspeed, f.density), flight,
                          (check_positive("flight.airspeed", flight.airspeed),
@@ -1208,7 +1225,7 @@ def _validate(model, flight, dead, lift_target):
         lift_target = check_finite("lift_target", lift_target)
         if not isinstance(lift_target, jax.core.Tracer) and float(lift_target) == 0.0:
             raise JaxwingInputError("lift_target: must be non-zero (the trim residual is relative to it)")
-    return flight, dead, lift_target
+    return model, flight, dead, lift_target
 
 
 def _influence(model, aero, flight, solver):
@@ -1338,6 +1355,7 @@ def _divergence_at(J, K, q, n):
     return jnp.where(mu_max > 0, q / jnp.where(mu_max > 0, mu_max, 1.0), jnp.inf)
 
 
+@leading_message(AeroelasticError, RESULT_MESSAGES)
 def solve_aeroelastic(
     model: AeroelasticModel,
     aero,
@@ -1393,7 +1411,7 @@ def solve_aeroelastic(
     Differentiable (forward and reverse mode, implicitly) w.r.t. every float array in
     `model`, `aero`, `flight`, `dead_loads` and `lift_target`.
     """
-    flight, dead_loads, lift_target = _validate(model, flight, dead_loads, lift_target)
+    model, flight, dead_loads, lift_target = _validate(model, flight, dead_loads, lift_target)
     if not isinstance(roll_trim, bool):
         raise JaxwingInputError(f"roll_trim: expected a bool (static), got {type(roll_trim).__name__}")
     if roll_trim:

@@ -40,13 +40,15 @@ import numpy as np
 from jaxwing.aerodynamics.interface import FlightState
 import scipy.linalg
 
-from jaxwing._checks import JaxwingInputError
+from jaxwing._checks import JaxwingInputError, leading_message
 from jaxwing._compile import design_jit
 from jaxwing.coupling.equilibrium import (
     AeroelasticModel,
     CoupledNewton,
     _external,
     _internal_jacobian,
+    _is_vlm,
+    _validate,
     aero_nodal_loads,
     deformed_meshes,
     solve_aeroelastic,
@@ -77,6 +79,31 @@ def _stiffness_matrices(model: AeroelasticModel, aero, flight: FlightState, q_re
     return K, Q
 
 
+def _host_inputs(who: str, model: AeroelasticModel, aero, flight: FlightState):
+    """(model, flight) checked for a host-side eigenproblem: concrete arrays (no JAX
+    transformation), the structure and the flight state as `solve_aeroelastic` checks
+    them."""
+    if any(isinstance(v, jax.core.Tracer) for v in jax.tree.leaves((model, aero, flight))):
+        raise JaxwingInputError(f"{who}: an eigenvalue problem on the host, not differentiable and not for "
+                                "jax.jit, jax.vmap or jax.grad; call it with concrete arrays")
+    model, flight, _, _ = _validate(model, flight, Loads.zeros(model.structure) if isinstance(
+        model, AeroelasticModel) else None, None)
+    if _is_vlm(aero):
+        meshes, flight = aero.check_inputs(model.meshes, flight)
+        model = eqx.tree_at(lambda m: m.meshes, model, meshes)
+    return model, flight
+
+
+def _finite_matrices(who: str, mats):
+    """The host copies of the linearised system's matrices, refused when NaN or inf."""
+    mats = tuple(np.asarray(a) for a in mats)
+    if not all(np.all(np.isfinite(a)) for a in mats):
+        raise JaxwingInputError(f"{who}: the linearised aeroelastic system holds NaN or inf (the aerodynamic "
+                                "method failed at this flight state or shape)")
+    return mats
+
+
+@leading_message()
 def divergence_dynamic_pressure(model: AeroelasticModel, aero, flight: FlightState, q_nodes=None) -> float:
     """Divergence dynamic pressure q_D (Pa) of the system linearised at `q_nodes`
     ((n_nodes, 6), default the undeformed shape) for the flight state's Mach number,
@@ -85,8 +112,13 @@ def divergence_dynamic_pressure(model: AeroelasticModel, aero, flight: FlightSta
 
     Not differentiable (an eigenvalue problem on the host); use it as a check.
     """
+    model, flight = _host_inputs("divergence_dynamic_pressure", model, aero, flight)
     S = model.structure
-    q_red = jnp.zeros(S.n_dof) if q_nodes is None else jnp.asarray(q_nodes).reshape(-1)[S.rep]
+    if q_nodes is not None and np.shape(q_nodes) != (S.n_nodes, 6):
+        raise JaxwingInputError(f"q_nodes: expected shape {(S.n_nodes, 6)} (n_nodes, 6), got {np.shape(q_nodes)}")
+    q_red = jnp.zeros(S.n_dof) if q_nodes is None else jnp.asarray(q_nodes, float).reshape(-1)[S.rep]
+    if not bool(jnp.all(jnp.isfinite(q_red))):
+        raise JaxwingInputError("q_nodes: must be finite (NaN or inf found)")
     if flight.control_deflections.shape[0]:
         # K and Q are the first two matrices of the roll system (the same residual and
         # linearisation): with its program, divergence and aileron reversal on one
@@ -94,7 +126,7 @@ def divergence_dynamic_pressure(model: AeroelasticModel, aero, flight: FlightSta
         mats = _roll_matrices(model, aero, flight, jnp.asarray(0), q_red)[:2]
     else:
         mats = _stiffness_matrices(model, aero, flight, q_red)
-    K, Q = (np.asarray(a) for a in mats)
+    K, Q = _finite_matrices("divergence_dynamic_pressure", mats)
     free = np.asarray(S.fixed) == 0
     K, Q = K[np.ix_(free, free)], Q[np.ix_(free, free)]
     mu = np.linalg.eigvals(np.linalg.solve(K, Q))
@@ -156,12 +188,13 @@ def _roll_matrices(model: AeroelasticModel, aero, flight: FlightState, control, 
     return K, -Qx / q, -Qd / q, cx, cd
 
 
-def _roll_system(model, aero, flight, control):
+def _roll_system(model, aero, flight, control, who="reversal_dynamic_pressure"):
+    model, flight = _host_inputs(who, model, aero, flight)
     if not 0 <= control < flight.control_deflections.shape[0]:
         raise JaxwingInputError(f"control: index {control} outside the flight's "
                                 f"{flight.control_deflections.shape[0]} control deflections")
-    K, Q, Qd, cx, cd = (np.asarray(a) for a in _roll_matrices(model, aero, flight, jnp.asarray(control),
-                                                              jnp.zeros(model.structure.n_dof)))
+    K, Q, Qd, cx, cd = _finite_matrices(who, _roll_matrices(model, aero, flight, jnp.asarray(control),
+                                                            jnp.zeros(model.structure.n_dof)))
     free = np.asarray(model.structure.fixed) == 0
     K, Q = K[np.ix_(free, free)], Q[np.ix_(free, free)]
     Qd, cx = Qd[free], cx[free]
@@ -171,12 +204,13 @@ def _roll_system(model, aero, flight, control):
     return K, Q, Qd, cx, float(cd)
 
 
+@leading_message()
 def linear_aileron_effectiveness(model: AeroelasticModel, aero, flight: FlightState, dynamic_pressure,
                                  control: int = 0) -> np.ndarray:
     """eta(q) = C_l,d flexible / C_l,d rigid of the system linearised at the jig (see
     the module docstring), for the dynamic pressures `dynamic_pressure` (Pa, scalar or
     array; the flight state gives Mach, alpha and the other deflections). Host-side."""
-    return _eta(_roll_system(model, aero, flight, control), dynamic_pressure)
+    return _eta(_roll_system(model, aero, flight, control, "linear_aileron_effectiveness"), dynamic_pressure)
 
 
 def _eta(system, dynamic_pressure):
@@ -186,6 +220,7 @@ def _eta(system, dynamic_pressure):
     return eta if np.ndim(dynamic_pressure) else eta[0]
 
 
+@leading_message()
 def reversal_dynamic_pressure(model: AeroelasticModel, aero, flight: FlightState, control: int = 0) -> float:
     """Aileron reversal dynamic pressure q_R (Pa): the smallest positive q where the
     linearised aileron effectiveness eta(q) (seed eq. 87) crosses zero, from the
@@ -196,11 +231,12 @@ def reversal_dynamic_pressure(model: AeroelasticModel, aero, flight: FlightState
     return _reversal(_roll_system(model, aero, flight, control))
 
 
+@leading_message()
 def aileron_effectiveness_and_reversal(model: AeroelasticModel, aero, flight: FlightState, dynamic_pressure,
                                        control: int = 0) -> tuple[np.ndarray, float]:
     """(`linear_aileron_effectiveness`, `reversal_dynamic_pressure`) from one
     linearisation (the matrices are formed once)."""
-    system = _roll_system(model, aero, flight, control)
+    system = _roll_system(model, aero, flight, control, "aileron_effectiveness_and_reversal")
     return _eta(system, dynamic_pressure), _reversal(system)
 
 
