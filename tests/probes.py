@@ -210,6 +210,102 @@ def nan_nodal_loads_under_grad():
     return _refused(lambda: jax.grad(tip)(float("nan")))
 
 
+def _altered_coupled(where, value, jit=False):
+    """The coupled solve of the small wing whose model had `where` (the section's GJ, the
+    reference area) replaced after it was built (eqx.tree_at), as an optimiser does;
+    traced under jax.jit with `jit`."""
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+    _jaxwing()
+    from jaxwing.aerodynamics.vlm import VortexLattice
+    from jaxwing.coupling.equilibrium import solve_aeroelastic
+    from jaxwing.structures.loads import Loads
+
+    m, fl = _ll_model()
+    get = {"GJ": lambda x: x.structure.section.GJ, "reference.area": lambda x: x.reference.area}[where]
+
+    def tip(v):
+        mm = eqx.tree_at(get, m, jnp.zeros_like(get(m)) + v)
+        return solve_aeroelastic(mm, VortexLattice(kernels="jax"), fl, Loads.zeros(m.structure),
+                                 lift_target=9000.0).q[-1, 2]
+    return _refused(lambda: jax.jit(tip)(value) if jit else tip(value), leading=not jit)
+
+
+@probe("1")
+def coupled_solve_structure_replaced_negative_gj():
+    """The coupled solve did not check the structure again (the beam solves do): GJ
+    replaced by -2e5 after beam_model gave a tip deflection."""
+    return _altered_coupled("GJ", -2e5)
+
+
+@probe("1")
+def coupled_solve_structure_replaced_negative_gj_under_jit():
+    return _altered_coupled("GJ", -2e5, jit=True)
+
+
+@probe("1")
+def coupled_solve_reference_area_nan():
+    """The VLM in the coupled solve runs unchecked and model.reference was not checked:
+    a NaN area reported "diverged", a negative one a number."""
+    return _altered_coupled("reference.area", float("nan"))
+
+
+@probe("1")
+def coupled_solve_negative_reference_area_under_jit():
+    return _altered_coupled("reference.area", -20.0, jit=True)
+
+
+def _divergence(gj, vmap=False):
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+    _jaxwing()
+    from jaxwing.aerodynamics.vlm import VortexLattice
+    from jaxwing.coupling.stability import divergence_dynamic_pressure
+
+    m, fl = _ll_model()
+
+    def qd(g):
+        mm = eqx.tree_at(lambda x: x.structure.section.GJ, m, jnp.full(m.structure.n_elements, g))
+        return divergence_dynamic_pressure(mm, VortexLattice(kernels="jax"), fl)
+    return _refused(lambda: jax.vmap(qd)(jnp.array([2e5, gj])) if vmap else qd(gj))
+
+
+@probe("1")
+def divergence_structure_replaced_negative_gj():
+    """divergence_dynamic_pressure checked nothing: a negative GJ gave a q_D."""
+    return _divergence(-2e5)
+
+
+@probe("4")
+def divergence_structure_replaced_nan_gj():
+    """... and a NaN one numpy's LinAlgError."""
+    return _divergence(float("nan"))
+
+
+@probe("4")
+def divergence_under_vmap():
+    """A host eigenproblem: under vmap it raised TracerArrayConversionError."""
+    return _divergence(3e5, vmap=True)
+
+
+@probe("1")
+def nan_reference_chord_under_jit():
+    """A check of an input the result does not use (CL uses no reference chord)."""
+    import jax
+    import jax.numpy as jnp
+    _jaxwing()
+    from jaxwing.aerodynamics.interface import Reference, flight_state
+    from jaxwing.aerodynamics.vlm import VortexLattice
+    from vlm_meshes import rectangle
+
+    def cl(c):
+        ref = Reference(jnp.asarray(8.0), c, jnp.asarray(8.0), jnp.zeros(3))
+        return VortexLattice(kernels="jax")(rectangle(8.0, 1.0, 1, 4), flight_state(50.0, 1.2, alpha=0.05), ref).CL
+    return _refused(lambda: jax.jit(cl)(float("nan")), leading=False)
+
+
 # ---------------------------------------- item 2: consistent but absurd definitions
 
 @probe("2")
@@ -377,13 +473,16 @@ def cli_n_span_beyond_memory():
 
 @probe("5")
 def python_310_definition_reader():
-    """`import tomllib` failed on 3.10. Rerun where a Python 3.10 interpreter is on PATH
-    (python3.10) with jaxwing's dependencies; else reported as not rerun."""
-    import shutil
+    """`import tomllib` failed on 3.10. Rerun where a Python 3.10 interpreter with
+    jaxwing's dependencies is at hand (JAXWING_PYTHON310, else python3.10 on PATH, as
+    tests/test_python310.py finds it); else reported as not rerun."""
+    _jaxwing()
+    from test_python310 import _python310
 
-    exe = shutil.which("python3.10")
+    exe = _python310()
     if exe is None:
-        return "not rerun", "no python3.10 on this machine (pyproject: requires-python >= 3.10, tomli for < 3.11)"
+        return "not rerun", "no Python 3.10 with jaxwing's dependencies here (set JAXWING_PYTHON310; pyproject: " \
+                            "requires-python >= 3.10, tomli for < 3.11)"
     p = subprocess.run([exe, "-c", "import jaxwing.aircraft as a; print(a.load_aircraft('a320_200').name)"],
                        capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     return ("ok", p.stdout.strip()) if p.returncode == 0 else ("crash", p.stderr.strip().splitlines()[-1])
@@ -400,9 +499,11 @@ def _ll_model(full=False, control=False):
     from jaxwing.structures.model import beam_model
     from jaxwing.structures.stiffness import SectionStiffness
 
-    ctl = (ControlSurface("aileron", 0.6, 0.95, 0.75, antisymmetric=True),) if control else ()
+    # the aileron behind the hinge at 0.7 of the chord: two chordwise panels, the rear
+    # one's midpoint (0.75) behind it (one panel, midpoint 0.5, would carry no control)
+    ctl = (ControlSurface("aileron", 0.6, 0.95, 0.7, antisymmetric=True),) if control else ()
     s = LiftingSurface("wing", [0, 0, 0], [Partition(10.0, 1.0, n_span=8, front_spar=0.3, rear_spar=0.5)], ctl,
-                       n_chord=1)
+                       n_chord=2 if control else 1)
     ax = elastic_axis(s, full_span=full)
     ne = ax.n_elements
     sec = SectionStiffness.euler_bernoulli(*(jnp.full(ne, v) for v in (1e9, 2e5, 1e6, 5e7)))
@@ -598,6 +699,46 @@ def wingbox_geometry_under_vmap_message():
     from jaxwing.structures.section import WingboxGeometry
 
     return _refused(lambda: jax.vmap(lambda c: WingboxGeometry(c, 0.12).width)(jnp.array([2.0, -1.0])))
+
+
+@probe("10")
+def material_under_vmap_message():
+    import jax
+    import jax.numpy as jnp
+    _jaxwing()
+    from jaxwing.structures.material import Material
+
+    return _refused(lambda: jax.vmap(lambda E: Material(E, 2.7e10, 2800.0, 3.5e8).E)(jnp.array([7e10, -1.0])))
+
+
+@probe("10")
+def surface_mesh_under_grad_message():
+    """A check inside jaxwing's own compiled mesh program, under the user's grad."""
+    import jax
+    _jaxwing()
+    from jaxwing.geometry import LiftingSurface, Partition, surface_mesh
+
+    def area(span):
+        s = LiftingSurface("w", [0, 0, 0], [Partition(span, 1.0, n_span=4)], n_chord=1)
+        return surface_mesh(s).vertices.sum()
+    return _refused(lambda: jax.grad(area)(-3.0))
+
+
+@probe("10")
+def coupled_solve_under_grad_message():
+    import jax
+    _jaxwing()
+    from jaxwing.aerodynamics.interface import flight_state
+    from jaxwing.aerodynamics.vlm import VortexLattice
+    from jaxwing.coupling.equilibrium import solve_aeroelastic
+    from jaxwing.structures.loads import Loads
+
+    m, _ = _ll_model()
+
+    def tip(v):
+        fl = flight_state(v, 1.225, alpha=0.05, control_deflections=[0.0])
+        return solve_aeroelastic(m, VortexLattice(kernels="jax"), fl, Loads.zeros(m.structure)).q[-1, 2]
+    return _refused(lambda: jax.grad(tip)(float("nan")))
 
 
 @probe("10")
