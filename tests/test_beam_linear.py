@@ -200,6 +200,29 @@ def test_error_mechanism_and_disconnected_beams():
     assert int(linear_solve(model, loads, throw=False).result) == 3
 
 
+def test_a_node_index_beyond_the_model_is_refused():
+    """JAX drops a load scattered beyond the nodes and clamps a gather there: a point load
+    or point mass at node 99 of a 5-node beam gave a zero (or another node's) response
+    (issue 31, silent nonsense). Negative indices count from the end, as numpy's."""
+    from jaxwing.loads.cases import roll_acceleration_loads, roll_inertia_kg_m2
+
+    model = beam_model(_line(), _sec(4))
+    for node in (5, 99, -6):
+        with pytest.raises(JaxwingInputError, match=rf"^node: node index {node} outside the model's 5 nodes \(0 .. 4\)"):
+            point_load(model, node, force=(0, 0, 1.0))
+    with pytest.raises(JaxwingInputError, match="^node: must be an integer node index"):
+        point_load(model, 2.5, force=(0, 0, 1.0))
+    assert float(point_load(model, -1, force=(0, 0, 1.0)).nodal[4, 2]) == 1.0
+    pm = PointMasses([1, 99], [10.0, 10.0])
+    mpl = jnp.zeros(4)
+    for f in (lambda: gravity_loads(model, 1.0, pm), lambda: roll_inertia_kg_m2(model, mpl, pm),
+              lambda: roll_acceleration_loads(model, mpl, pm, 1.0)):
+        with pytest.raises(JaxwingInputError, match=r"^point_masses.node: node index \[99\] outside the model's 5"):
+            f()
+    with pytest.raises(JaxwingInputError, match="^point_masses.node: must be integer node indices"):
+        PointMasses([1.5], [10.0])
+
+
 def test_error_nan_loads():
     model = beam_model(_line(), _sec(4))
     with pytest.raises(JaxwingInputError, match="finite"):

@@ -410,6 +410,9 @@ def roll_inertia_kg_m2(structure, mass_per_length_kg_m: Float[Array, " e"], poin
     L = jnp.linalg.norm(X[:, 1] - X[:, 0], axis=-1)
     i = jnp.sum(mass_per_length_kg_m * L * (mid[:, 1] ** 2 + mid[:, 2] ** 2))
     if point_masses is not None:
+        from jaxwing.structures.loads import check_node_indices
+
+        check_node_indices("point_masses.node", point_masses.node, structure.n_nodes)
         p = structure.nodes[point_masses.node] + point_masses.offset
         i = i + jnp.sum(point_masses.mass * (p[:, 1] ** 2 + p[:, 2] ** 2))
     return i
@@ -436,7 +439,7 @@ def roll_acceleration_loads(structure, mass_per_length_kg_m: Float[Array, " e"],
     rolling moment L, and the root reacts nothing (a rigid aircraft with all its roll
     inertia in the model).
     """
-    from jaxwing.structures.loads import Loads, distributed_load
+    from jaxwing.structures.loads import Loads, check_node_indices, distributed_load
 
     pd = jnp.asarray(roll_acceleration_rad_s2, float)
     X = structure.nodes[structure.elements]
@@ -445,6 +448,7 @@ def roll_acceleration_loads(structure, mass_per_length_kg_m: Float[Array, " e"],
         [jnp.zeros_like(mid[:, 0]), -mid[:, 2], mid[:, 1]], axis=1)
     loads = distributed_load(structure, w)
     if point_masses is not None:
+        check_node_indices("point_masses.node", point_masses.node, structure.n_nodes)
         p = structure.nodes[point_masses.node] + point_masses.offset
         F = -(point_masses.mass * pd)[:, None] * jnp.stack([jnp.zeros_like(p[:, 0]), -p[:, 2], p[:, 1]], axis=1)
         M = jnp.cross(point_masses.offset, F)

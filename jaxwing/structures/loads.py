@@ -20,9 +20,10 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float, Int
 
-from jaxwing._checks import _is_concrete, check_finite, check_positive, check_shape, finite_conditions, leading_message, run_time_checks
+from jaxwing._checks import JaxwingInputError, _is_concrete, check_finite, check_positive, check_shape, finite_conditions, leading_message, run_time_checks
 from jaxwing.structures.model import BeamModel
 from jaxwing.structures.rotations import apply, exp_so3
 
@@ -71,6 +72,24 @@ class Loads(eqx.Module):
         return Loads(*checked, self.has_follower)
 
 
+def check_node_indices(name: str, node, n_nodes: int):
+    """`node`, an integer node index or array of them, refused unless every one lies in
+    [-n_nodes, n_nodes) (numpy's indexing): JAX drops a load scattered beyond the model's
+    nodes and clamps a gather there, so an index beyond them would give a number.
+    Traced indices pass unchecked."""
+    if not _is_concrete(node):
+        return node
+    a = np.asarray(node)
+    if a.dtype.kind not in "iu":
+        raise JaxwingInputError(f"{name}: must be an integer node index, got {a!r}")
+    bad = (a < -n_nodes) | (a >= n_nodes)
+    if np.any(bad):
+        shown = np.atleast_1d(a)[np.atleast_1d(bad)][:8].tolist()
+        raise JaxwingInputError(f"{name}: node index {shown[0] if a.ndim == 0 else shown} outside the model's "
+                                f"{n_nodes} nodes (0 .. {n_nodes - 1})")
+    return node
+
+
 class PointMasses(eqx.Module):
     """Concentrated masses attached rigidly to nodes (engines, landing gear).
 
@@ -85,6 +104,8 @@ class PointMasses(eqx.Module):
     offset: Float[Array, "k 3"]
 
     def __init__(self, node, mass, offset=None):
+        if _is_concrete(node) and np.any(np.asarray(node) != np.round(np.asarray(node, float))):
+            raise JaxwingInputError(f"point_masses.node: must be integer node indices, got {np.asarray(node)!r}")
         self.node = jnp.atleast_1d(jnp.asarray(node, dtype=jnp.int32))
         self.mass = check_positive("point_masses.mass", jnp.atleast_1d(jnp.asarray(mass, float)), allow_zero=True)
         k = self.node.shape[0]
@@ -96,6 +117,7 @@ class PointMasses(eqx.Module):
 def point_load(model: BeamModel, node: int, force=(0.0, 0.0, 0.0), moment=(0.0, 0.0, 0.0), *, follower=False) -> Loads:
     """Force (3,) N and moment (3,) N m at one node, global axes (in the undeformed
     orientation for a follower load)."""
+    node = check_node_indices("node", node, model.n_nodes)
     f = jnp.concatenate([jnp.asarray(force, float), jnp.asarray(moment, float)])
     f = check_finite("force/moment", f)
     z = Loads.zeros(model)
@@ -129,6 +151,7 @@ def gravity_loads(
     acc = load_factor * g * dirn  # m/s^2
     loads = distributed_load(model, model.section.mass_per_length[:, None] * acc[None, :])
     if point_masses is not None:
+        check_node_indices("point_masses.node", point_masses.node, model.n_nodes)
         F = point_masses.mass[:, None] * acc[None, :]
         M = jnp.cross(point_masses.offset, F)
         nodal = jnp.zeros((model.n_nodes, 6)).at[point_masses.node].add(jnp.concatenate([F, M], axis=1))
