@@ -101,6 +101,9 @@ def test_analyse_option_conflicts_and_bad_thickness_files(files, tmp_path, capsy
     assert "millimetres" in capsys.readouterr().err
     assert main(["analyse", str(wing), "--n-span", "6", *FLIGHT, "--cl", "0.4", "--thicknesses", str(tmp_path / "none.json")]) == 2
     assert "does not exist" in capsys.readouterr().err
+    # a directory exists: it is named as one, not as missing
+    assert main(["analyse", str(wing), "--n-span", "6", *FLIGHT, "--cl", "0.4", "--thicknesses", str(tmp_path)]) == 2
+    assert "is a directory, not a JSON file" in capsys.readouterr().err
     # the JSON goes whole or not at all: an unwritable target is a user error too
     assert main(["analyse", str(wing), "--n-span", "6", *FLIGHT, "--cl", "0.4", "--thicknesses", str(t), "--no-divergence",
                  "--json", str(tmp_path / "no_dir" / "x.json")]) == 2

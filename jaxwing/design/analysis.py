@@ -295,6 +295,8 @@ def thicknesses_from_dict(data: dict, n_nodes: int, source: str = "thicknesses")
 def load_thicknesses(path, n_nodes: int) -> WingboxThicknesses:
     """`thicknesses_from_dict` of a JSON file."""
     p = Path(path)
+    if p.is_dir():
+        raise JaxwingInputError(f"thicknesses: {str(p)!r} is a directory, not a JSON file of wall thicknesses")
     if not p.is_file():
         raise JaxwingInputError(f"thicknesses: file {str(p)!r} does not exist")
     try:
