@@ -306,6 +306,23 @@ def nan_reference_chord_under_jit():
     return _refused(lambda: jax.jit(cl)(float("nan")), leading=False)
 
 
+@probe("2")
+def point_load_beyond_the_nodes():
+    """JAX drops a load scattered beyond the model's nodes: point_load at node 99 of a
+    5-node cantilever gave a tip deflection of 0."""
+    import jax.numpy as jnp
+    import numpy as np
+    _jaxwing()
+    from jaxwing.structures.loads import point_load
+    from jaxwing.structures.model import beam_model
+    from jaxwing.structures.solve import linear_solve
+    from jaxwing.structures.stiffness import SectionStiffness
+
+    nodes = np.stack([np.linspace(0, 10.0, 5), np.zeros(5), np.zeros(5)], 1)
+    m = beam_model(nodes, SectionStiffness.euler_bernoulli(*(jnp.full(4, v) for v in (1e9, 2e5, 2e5, 4e5))))
+    return _refused(lambda: linear_solve(m, point_load(m, 99, force=(0.0, 0.0, 1e3))).displacements[4, 2])
+
+
 # ---------------------------------------- item 2: consistent but absurd definitions
 
 @probe("2")
