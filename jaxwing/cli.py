@@ -519,6 +519,9 @@ def _design(args) -> int:
     print()
     print(f"  merged design: {md.refinement_passes} refinement pass(es), last relative change "
           f"{md.refinement_change:.2e}")
+    if md.refinement_passes and not md.refinement_converged:
+        print(f"  warning: the merged design's refinement did not converge in {md.refinement_passes} pass(es) "
+              "(raise --refinement-passes); its thicknesses are the last pass's", flush=True)
     rows = [("skins", "skins_kg", None, None), ("spars", "spars_kg", None, None),
             ("ribs (eq. 16)", "ribs_kg", None, None),
             ("wingbox", "wingbox_kg", "actual_wingbox_kg", "daedalus_tornado_wingbox_kg"),
@@ -604,6 +607,8 @@ def _design(args) -> int:
             },
             "aileron": stability["aileron"],
             "refinement_passes": md.refinement_passes,
+            "refinement_change": md.refinement_change,
+            "refinement_converged": md.refinement_converged,
             "timings_s": {"setup": d["t_setup"], "sizing": md.seconds, "stability": t_stability, "total": t_design,
                           "first_case_incl_compile": md.case_results[0].seconds,
                           "per_case": {r.name: r.seconds for r in md.case_results}},
@@ -790,6 +795,8 @@ def _positive_length(text: str) -> float:
 DEFAULT_N_SPAN = 32
 #: `jaxwing.design.sizing.SIZING_MODES`, likewise.
 SIZING_MODES = ("rational", "seed")
+#: `jaxwing.design.sizing.REFINEMENT_PASSES`, likewise.
+REFINEMENT_PASSES = 10
 
 
 def _design_options(p) -> None:
@@ -803,7 +810,8 @@ def _design_options(p) -> None:
     p.add_argument("--sizing", choices=SIZING_MODES, default="rational",
                    help="rational (default): the file's gust model and the CS 25.349(a) roll cases; seed: the "
                         "thesis's sharp-edged gusts and roll reacted at the wing root")
-    p.add_argument("--refinement-passes", type=_non_negative_int, default=5, help="max refinement passes (default 5)")
+    p.add_argument("--refinement-passes", type=_non_negative_int, default=REFINEMENT_PASSES,
+                   help=f"max refinement passes (default {REFINEMENT_PASSES})")
     p.add_argument("--workers", type=_positive_int, default=None,
                    help="threads the load cases run on (default 2, or 1 on a one-core machine)")
     p.add_argument("--symmetric-only", action="store_true",

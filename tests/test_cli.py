@@ -412,6 +412,7 @@ def test_mesh_and_sizing_options_are_checked_before_any_model(capsys):
     from jaxwing.design import sizing
 
     assert cli.DEFAULT_N_SPAN == sizing.DEFAULT_N_SPAN and cli.SIZING_MODES == sizing.SIZING_MODES
+    assert cli.REFINEMENT_PASSES == sizing.REFINEMENT_PASSES
     for argv, word in ((["--n-span", "0"], "--n-span"), (["--n-span", "x"], "--n-span"),
                        (["--sizing", "physics"], "--sizing"), (["--t-min", "-0.01"], "--t-min"),
                        (["--refinement-passes", "-3"], "--refinement-passes")):

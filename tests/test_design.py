@@ -172,6 +172,16 @@ def test_merged_design_is_the_elementwise_maximum(design):
         assert np.all(np.asarray(r.thicknesses.upper_skin) <= final * (1 + 1e-3))
 
 
+def test_a_refinement_short_of_its_tolerance_is_reported(wing, design):
+    # the fixture's refinement converges (one pass changes the walls by 1.5e-7); held
+    # to 1e-9 with one pass allowed, the same design says it did not
+    _, dm = wing
+    assert design.refinement_converged and design.refinement_change < 1e-4
+    cases = [_case("pullup", 2.5), _case("light_pullup", 2.0, mass=50000.0, fuel=0.0)]
+    md = merged_design(dm, cases, rtol=1e-9, refinement_passes=1)
+    assert md.refinement_passes == 1 and md.refinement_change > 1e-9 and not md.refinement_converged
+
+
 def test_mass_items_add_up(wing, design):
     ac, dm = wing
     t = design.thicknesses

@@ -399,6 +399,9 @@ class MergedDesign:
         spars (after refinement: on the refined structure).
     case_results: per-case `CaseResult` of the individual self-designs.
     refined_results: per-case `CaseResult` of the analyses on the final structure.
+    refinement_passes, refinement_change: passes run and the last one's largest
+        relative thickness change; refinement_converged: that change is below the
+        sizing tolerance (False also after no pass at all).
     """
 
     thicknesses: WingboxThicknesses
@@ -410,6 +413,7 @@ class MergedDesign:
     refinement_passes: int
     refinement_change: float
     seconds: float = 0.0
+    refinement_converged: bool = True
 
     def element_critical_cases(self) -> dict:
         """Per half-wing element (root to tip) the case that sizes its thicker end,
@@ -473,8 +477,13 @@ def _map_cases(fn, items, workers: int, progress=None) -> list:
     return out
 
 
+#: the most refinement passes of `merged_design` on the merged structure: the
+#: fleet's designs need 3 to 8 (the C-wing's stiffness and mass feedback is the slowest)
+REFINEMENT_PASSES = 10
+
+
 def merged_design(dm: DesignModel, cases, aero=None, *, rtol=1e-3, max_iterations=30,
-                  refinement_passes=5, k_e=SEED_K_E, t_min=SEED_T_MIN, progress=None,
+                  refinement_passes=REFINEMENT_PASSES, k_e=SEED_K_E, t_min=SEED_T_MIN, progress=None,
                   full_model: DesignModel | None = None, batched: bool = False,
                   workers: int | None = None) -> MergedDesign:
     """Self-design every case, merge (element-wise max), refine on the merged structure.
@@ -539,7 +548,7 @@ def merged_design(dm: DesignModel, cases, aero=None, *, rtol=1e-3, max_iteration
         if change < rtol:
             break
     return MergedDesign(t, skin, spar, wing_mass(dm, t), results, refined, k, change,
-                        time.perf_counter() - start)
+                        time.perf_counter() - start, bool(change < rtol))
 
 
 def lift_slope_function(dm: DesignModel, aero=None):
