@@ -60,10 +60,13 @@ def _designed(by_mesh, n):
     return r
 
 
-#: measured 2026-12-22 (docs/validation.md): the Global Express -1.09 % from 16 to 32;
-#: the C-wing's cruise does not converge at 64 elements
-NOT_YET = {"global_express": "-1.09 % from 16 to 32 elements",
-           "c_wing": "cruise_1g's Newton diverges at 64 elements"}
+#: measured 2026-12-22 on the nested design meshes (docs/validation.md): the Global
+#: Express +1.13 % from 16 to 32 elements, its 16 panels spread over nine partitions
+#: (seven and the two aileron edges); AVL's aileron rolling moment on that 16-panel
+#: lattice is 2.2 % below its 32-panel value; the box wing +2.35 % from 16 to 32, its
+#: 54 m loop of ten partitions at 16 elements (five on the 17 m main partition)
+NOT_YET = {"global_express": "+1.13 % from 16 to 32 elements",
+           "box_wing": "+2.35 % from 16 to 32 elements"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=f"issue 29: {NOT_YET[n]}"))
@@ -78,7 +81,7 @@ def test_every_case_converged_and_the_design_is_load_sized(convergence):
     for name, by_mesh in convergence.items():
         md = _designed(by_mesh, DEFAULT_N_SPAN).design
         assert all(c.converged for c in md.case_results), name
-        assert md.refinement_change < 1e-3, name
+        assert md.refinement_converged and md.refinement_change < 1e-3, name
         t = np.asarray(md.thicknesses.upper_skin)
         # the inboard skins carry the bending: sized by a load case, not the minimum gauge
         assert md.critical_skin[0] != "min_gauge" and t[0] > 2e-3, name
@@ -101,10 +104,9 @@ def seed_mode():
 
 @pytest.mark.parametrize("name", [
     "a320_200", "do728",
-    pytest.param("global_express", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured -5.5 % against dAEDalus at 32 elements on the design mesh (2026-12-22)"))),
+    "global_express",
     pytest.param("b747_100", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured +25.6 % against dAEDalus at 32 elements: the seed's rib formula read with the chords gives the "
+        "measured +25.5 % against dAEDalus at 32 elements: the seed's rib formula read with the chords gives the "
         "B747 about 7 t of ribs (1.5 t with airfoil thicknesses); see the module docstring"))),
 ])
 def test_seed_mode_reproduces_daedalus_table_7_within_5_percent(seed_mode, name):
