@@ -347,7 +347,7 @@ def test_aileron_moment_converges_on_nested_meshes_like_avl(tmp_path):
     on every mesh, with one panel per interval first (9,4,3 / 19,9,4 / 39,17,8, the
     rule before `panel_counts`), make AVL's moment non-monotone: -0.267477, -0.263567,
     -0.264358. Ours on the nested lattices: -0.262358, -0.264017, -0.264423 (4.6e-4,
-    7e-5, 1.5e-5 from AVL); asserted: within 1e-3 on every lattice, converging alike.
+    7e-5, 1.5e-5 from AVL); asserted: within 1e-3 on every lattice, converging alike."""
     pytest.importorskip("optvl", reason="AVL (pip install optvl, in the test extra) is not installed")
     import json
     import subprocess
