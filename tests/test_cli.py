@@ -101,6 +101,9 @@ def test_analyse_option_conflicts_and_bad_thickness_files(files, tmp_path, capsy
     assert "millimetres" in capsys.readouterr().err
     assert main(["analyse", str(wing), "--n-span", "6", *FLIGHT, "--cl", "0.4", "--thicknesses", str(tmp_path / "none.json")]) == 2
     assert "does not exist" in capsys.readouterr().err
+    # a directory exists: it is named as one, not as missing
+    assert main(["analyse", str(wing), "--n-span", "6", *FLIGHT, "--cl", "0.4", "--thicknesses", str(tmp_path)]) == 2
+    assert "is a directory, not a JSON file" in capsys.readouterr().err
     # the JSON goes whole or not at all: an unwritable target is a user error too
     assert main(["analyse", str(wing), "--n-span", "6", *FLIGHT, "--cl", "0.4", "--thicknesses", str(t), "--no-divergence",
                  "--json", str(tmp_path / "no_dir" / "x.json")]) == 2
@@ -409,6 +412,7 @@ def test_mesh_and_sizing_options_are_checked_before_any_model(capsys):
     from jaxwing.design import sizing
 
     assert cli.DEFAULT_N_SPAN == sizing.DEFAULT_N_SPAN and cli.SIZING_MODES == sizing.SIZING_MODES
+    assert cli.REFINEMENT_PASSES == sizing.REFINEMENT_PASSES
     for argv, word in ((["--n-span", "0"], "--n-span"), (["--n-span", "x"], "--n-span"),
                        (["--sizing", "physics"], "--sizing"), (["--t-min", "-0.01"], "--t-min"),
                        (["--refinement-passes", "-3"], "--refinement-passes")):
