@@ -13,46 +13,9 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Float
 
-
-class SurfaceMesh(eqx.Module):
-    """Panel mesh of one lifting surface (a wing half, a full wing, a fin, ...).
-
-    Attributes:
-        vertices: (nc+1, ns+1, 3) panel corner points, m. Index i runs chordwise from
-            the leading edge (0) to the trailing edge (nc); index j runs spanwise along
-            the surface (from root to tip for a half wing; from left tip to right tip
-            for a full-span wing).
-        camber_slope: (nc, ns) local camber-line slope, rad: the panel normal is tilted
-            by this angle about the panel's spanwise axis (0 for a flat plate).
-        control_index: (nc, ns) int, index into `FlightState.control_deflections` of the
-            control surface a panel belongs to, -1 for none.
-        control_gain: (nc, ns) multiplier of that deflection (e.g. +1 on the right and -1
-            on the left aileron, so one deflection gives an antisymmetric roll input).
-            Positive deflection is trailing edge down.
-        symmetric: static flag; the surface is mirrored about the y = 0 plane (half model
-            of a symmetric flight state).
-        collocation_span: static, None (collocation points at mid-span of every panel)
-            or ns fractions in (0, 1): where along each panel's span, from edge j to
-            edge j+1, its collocation point lies. A non-uniform spanwise spacing
-            x(u) puts them at the midpoints in the spacing parameter u (as AVL does;
-            `jaxwing.geometry.mesh.spacing`): with the geometric midpoints a cosine
-            lattice converges at first order only, like a uniform one.
-    """
-
-    vertices: Float[Array, "nc1 ns1 3"]
-    camber_slope: Float[Array, "nc ns"]
-    control_index: Int[Array, "nc ns"]
-    control_gain: Float[Array, "nc ns"]
-    symmetric: bool = eqx.field(static=True, default=False)
-    collocation_span: tuple | None = eqx.field(static=True, default=None)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """(nc, ns): chordwise and spanwise panel counts."""
-        nc1, ns1, _ = self.vertices.shape
-        return nc1 - 1, ns1 - 1
+from jaxwing.geometry.mesh import SurfaceMesh  # noqa: F401  (the panel mesh geometry owns; every method takes it)
 
 
 class Reference(eqx.Module):

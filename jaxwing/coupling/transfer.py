@@ -25,26 +25,11 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Float
 
 from jaxwing.aerodynamics.interface import SurfaceMesh
+from jaxwing.geometry.elastic_axis import MeshBeamMap
 from jaxwing.structures.rotations import apply, exp_so3, skew
-
-
-class MeshBeamMap(eqx.Module):
-    """How one surface mesh rides on the beam model.
-
-    Attributes (one entry per spanwise vertex station, shape (ns+1,)):
-        node_a, node_b: beam node indices the station is interpolated between.
-        weight: interpolation weight of `node_b` in [0, 1].
-        axis_points: (ns+1, 3) elastic-axis point of each station on the undeformed
-            structure, m.
-    """
-
-    node_a: Int[Array, " ns1"]
-    node_b: Int[Array, " ns1"]
-    weight: Float[Array, " ns1"]
-    axis_points: Float[Array, "ns1 3"]
 
 
 def station_states(q: Float[Array, "n_nodes 6"], bmap: MeshBeamMap) -> Float[Array, "ns1 6"]:

@@ -1,7 +1,7 @@
 """Geometry: planform partitions and surfaces, aerodynamic panel meshes, elastic axis."""
 
-from jaxwing.geometry.elastic_axis import ElasticAxis, element_frames, elastic_axis, mesh_beam_map
-from jaxwing.geometry.mesh import mirrored_surface_mesh, strip_points, surface_mesh
+from jaxwing.geometry.elastic_axis import ElasticAxis, MeshBeamMap, element_frames, elastic_axis, mesh_beam_map
+from jaxwing.geometry.mesh import SurfaceMesh, mirrored_surface_mesh, strip_points, surface_mesh
 from jaxwing.geometry.planform import (
     ControlSurface,
     LiftingSurface,

@@ -16,7 +16,7 @@ exactly on the mesh stations, so the displacement transfer needs no interpolatio
 the load transfer no smearing, and a beam chain of ns elements (block-tridiagonal
 solve) costs far less than the VLM on the same ns strips, so coarsening rarely pays.
 Stations between nodes are interpolated linearly in the station parameter t (the
-`MeshBeamMap` of `jaxwing.coupling.transfer`); their axis points lie on the straight
+`MeshBeamMap` below, used by `jaxwing.coupling.transfer`); their axis points lie on the straight
 element, so a rigid beam motion moves the mesh rigidly.
 
 Element frames follow `jaxwing.structures.stiffness`: e1 along the element, e3 "up" =
@@ -252,10 +252,24 @@ def element_frames(axis: ElasticAxis) -> Float[Array, "e 3 3"]:
     return jnp.stack([e1, e2, e3], axis=1)
 
 
-def mesh_beam_map(axis: ElasticAxis, node_offset: int = 0):
-    """The `jaxwing.coupling.transfer.MeshBeamMap` of the surface's mesh on this beam;
-    `node_offset`: index of the axis's first node in the assembled structural model."""
-    from jaxwing.coupling.transfer import MeshBeamMap  # geometry does not import coupling at load time
+class MeshBeamMap(eqx.Module):
+    """How one surface mesh rides on the beam model.
 
+    Attributes (one entry per spanwise vertex station, shape (ns+1,)):
+        node_a, node_b: beam node indices the station is interpolated between.
+        weight: interpolation weight of `node_b` in [0, 1].
+        axis_points: (ns+1, 3) elastic-axis point of each station on the undeformed
+            structure, m.
+    """
+
+    node_a: Int[Array, " ns1"]
+    node_b: Int[Array, " ns1"]
+    weight: Float[Array, " ns1"]
+    axis_points: Float[Array, "ns1 3"]
+
+
+def mesh_beam_map(axis: ElasticAxis, node_offset: int = 0) -> MeshBeamMap:
+    """The `MeshBeamMap` of the surface's mesh on this beam; `node_offset`: index of
+    the axis's first node in the assembled structural model."""
     return MeshBeamMap(axis.station_node_a + node_offset, axis.station_node_b + node_offset,
                        axis.station_weight, axis.station_axis_points)
