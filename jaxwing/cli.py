@@ -7,7 +7,7 @@
                     [--aileron-deg D] [--control NAME=DEG ...] [--thicknesses FILE.json]
                     [--json FILE] [--plots DIR] [--no-divergence] [--quiet]
 
-AIRCRAFT is a built-in name (`jaxwing.aircraft.builtin_aircraft()`, default
+AIRCRAFT is a built-in name (`jaxwing.io.aircraft.builtin_aircraft()`, default
 "a320_200") or a path to a TOML definition.
 
 `design` runs the wingbox self-design (`jaxwing.design.sizing.merged_design`) over the
@@ -489,7 +489,7 @@ def _load_aircraft(args):
     panels, the file's chordwise ones) checked against memory before any model."""
     import warnings
 
-    from jaxwing.aircraft import PlausibilityWarning, check_mesh_memory, load_aircraft
+    from jaxwing.io.aircraft import PlausibilityWarning, check_mesh_memory, load_aircraft
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PlausibilityWarning)

@@ -490,7 +490,7 @@ def planform(surface: LiftingSurface) -> Planform:
 
 
 def lifting_surface(definition, first_control_index: int = 0) -> LiftingSurface:
-    """A `LiftingSurface` from a parsed definition (`jaxwing.aircraft.Surface`: SI and
+    """A `LiftingSurface` from a parsed definition (`jaxwing.io.aircraft.Surface`: SI and
     radians). Its controls get consecutive indices from `first_control_index`."""
     parts = tuple(
         Partition(p.span_m, p.root_chord_m, p.tip_chord_m, sweep=p.sweep_rad, dihedral=p.dihedral_rad,
@@ -507,7 +507,7 @@ def lifting_surface(definition, first_control_index: int = 0) -> LiftingSurface:
 
 
 def lifting_surfaces(aircraft) -> tuple[LiftingSurface, ...]:
-    """All surfaces of a parsed aircraft (`jaxwing.aircraft.Aircraft`), with control
+    """All surfaces of a parsed aircraft (`jaxwing.io.aircraft.Aircraft`), with control
     indices in file order (the order of `Aircraft.controls` and of the flight state's
     control deflections)."""
     out, k = [], 0

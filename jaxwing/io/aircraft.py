@@ -72,6 +72,7 @@ from pathlib import Path
 from typing import Any
 
 from jaxwing._checks import JaxwingInputError
+from jaxwing.loads.cases import CRITICAL_CASE_NAMES, ROLL_REACTIONS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -860,14 +861,6 @@ def _joint(d, path, src, surfaces) -> Joint:
         t.fail("surfaces", "a joint connects two different surfaces")
     etas = t.numbers("etas", 2, (1.0, 1.0), lo=0.0, hi=1.0)
     return Joint(tuple(names), etas, t.string("kind", "rigid", choices=("rigid", "ball")))
-
-
-CRITICAL_CASE_NAMES = (
-    "cruise_1g", "pullup", "pushover", "roll", "roll_steady", "roll_acceleration", "roll_root",
-    "gust_up_vc", "gust_down_vc", "gust_up_vd", "gust_down_vd", "lateral_gust_vc",
-)  # fmt: skip
-#: How a roll case's rolling moment may be reacted (`CriticalCaseOptions.roll_reaction`).
-ROLL_REACTIONS = ("rational", "root")
 
 
 def _critical(d, src) -> CriticalCaseOptions:

@@ -6,7 +6,7 @@ gust velocity that produced its load factor. Every number is a jnp array (a pytr
 leaf: vmappable, differentiable); `name`, `kind` and `symmetric` are static.
 
 `critical_load_cases(aircraft, lift_slope_per_rad)` produces the cases of seed sections
-2.5 and 4.2.1 (the names are `jaxwing.aircraft.CRITICAL_CASE_NAMES`):
+2.5 and 4.2.1 (the names are `CRITICAL_CASE_NAMES`):
 
 ======================  ==========  =====================  ===============================
 case                    mass        speed, altitude        load factor / input
@@ -77,10 +77,16 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxwing._checks import JaxwingInputError
-from jaxwing.aircraft import CRITICAL_CASE_NAMES, ROLL_REACTIONS, Aircraft, UserLoadCase
 from jaxwing.loads import atmosphere as isa
 from jaxwing.loads import gust as gl
 from jaxwing.loads import speeds as sp
+
+CRITICAL_CASE_NAMES = (
+    "cruise_1g", "pullup", "pushover", "roll", "roll_steady", "roll_acceleration", "roll_root",
+    "gust_up_vc", "gust_down_vc", "gust_up_vd", "gust_down_vd", "lateral_gust_vc",
+)  # fmt: skip
+#: How a roll case's rolling moment may be reacted (a definition's `[critical_cases] roll_reaction`).
+ROLL_REACTIONS = ("rational", "root")
 
 
 class LoadCase(eqx.Module):
@@ -192,7 +198,8 @@ def _lift_slope(lift_slope_per_rad, mach):
     return lift_slope_per_rad(mach) if callable(lift_slope_per_rad) else jnp.asarray(lift_slope_per_rad, dtype=float)
 
 
-def _user_case(aircraft: Aircraft, u: UserLoadCase) -> LoadCase:
+def _user_case(aircraft, u) -> LoadCase:
+    """The `LoadCase` of a definition's `[[load_cases]]` entry `u` (`jaxwing.io.aircraft.UserLoadCase`)."""
     names = aircraft.control_names
     defl = jnp.asarray([u.control_deflections_rad.get(n, 0.0) for n in names], dtype=float)
     eas = u.eas_m_s if u.eas_m_s is not None else sp.eas_from_mach(u.mach, u.altitude_m)
@@ -217,8 +224,9 @@ def _user_case(aircraft: Aircraft, u: UserLoadCase) -> LoadCase:
 ROLL_KINDS = ("roll_steady", "roll_acceleration", "roll_root")
 
 
-def default_case_names(aircraft: Aircraft) -> tuple[str, ...]:
-    """The critical cases that apply to `aircraft` when the file does not choose."""
+def default_case_names(aircraft) -> tuple[str, ...]:
+    """The critical cases that apply to `aircraft` (a parsed definition,
+    `jaxwing.io.aircraft.Aircraft`) when the file does not choose."""
     names = ["cruise_1g", "pullup", "pushover"]
     if any(c.antisymmetric for c in aircraft.controls):
         names.append("roll")
@@ -229,7 +237,7 @@ def default_case_names(aircraft: Aircraft) -> tuple[str, ...]:
 
 
 def critical_load_cases(
-    aircraft: Aircraft,
+    aircraft,
     lift_slope_per_rad: ArrayLike | Callable[[Array], Array] | None = None,
     *,
     include: Sequence[str] | None = None,
@@ -244,7 +252,7 @@ def critical_load_cases(
     """The seed's critical design cases for `aircraft` (see the module docstring).
 
     Args:
-        aircraft: a parsed definition (`jaxwing.aircraft.load_aircraft`).
+        aircraft: a parsed definition (`jaxwing.io.aircraft.load_aircraft`).
         lift_slope_per_rad: whole-aircraft (wing) lift-curve slope dC_L/dalpha per rad,
             on `aircraft.aero_reference.area_m2`: a number or a function of Mach (the
             aerodynamic module supplies it). Needed only by gust cases.

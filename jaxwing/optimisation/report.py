@@ -29,7 +29,7 @@ def aircraft_setup(name: str):
     """(aircraft, half model, full model or None, aero, cases run, names skipped) for the
     aircraft's critical cases: symmetric ones on the half wing, roll on the full span;
     lateral gusts are skipped (they need side-force surfaces), as `jaxwing design` does."""
-    from jaxwing.aircraft import load_aircraft
+    from jaxwing.io.aircraft import load_aircraft
     from jaxwing.design.build import build_design_model
     from jaxwing.design.sizing import default_aero, lift_slope_function
     from jaxwing.loads.cases import ROLL_KINDS, critical_load_cases
