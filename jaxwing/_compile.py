@@ -48,6 +48,9 @@ to disk and a later process loads it instead of tracing and lowering it again.
 from __future__ import annotations
 
 import functools
+import os
+import sys
+from pathlib import Path
 
 import equinox as eqx
 
@@ -106,3 +109,30 @@ def design_jit(fun=None, *, small_dots: bool = False):
         return nested(*args, **kwargs)
 
     return call
+
+
+def enable_compilation_cache() -> None:
+    """Keep XLA's compiled solves on disk between runs: a design is a few seconds of
+    computation behind tens of seconds of compilation, and the compiled code only
+    depends on the mesh sizes, so a second `jaxwing design` of the same aircraft (or of
+    another with the same mesh) skips most of it. The directory is `$JAXWING_CACHE_DIR`
+    (empty: no cache), else `~/.cache/jaxwing/xla`; a cache the caller already set (the
+    test suite does) is left alone. Entries are keyed by the program, the jax version
+    and the flags, so a stale one is never used. The exported design programs go to
+    its `programs` subdirectory (`jaxwing._program_cache`, keyed by the sources too)."""
+    import jax
+
+    if jax.config.jax_compilation_cache_dir:
+        return
+    path = os.environ.get("JAXWING_CACHE_DIR", os.path.join(Path.home(), ".cache", "jaxwing", "xla"))
+    if path:
+        jax.config.update("jax_compilation_cache_dir", path)
+        # Every program, the small ones too: a run dispatches a few hundred eager
+        # operations while building the models, each far quicker to load than to compile.
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        # and the traced design programs themselves (jaxwing._program_cache), so that
+        # a second run neither traces nor lowers them
+        try:
+            _program_cache.enable(os.path.join(path, "programs"))
+        except OSError as e:  # an unwritable cache costs time, not the run
+            print(f"jaxwing: note: no program cache in {path}: {e}", file=sys.stderr)

@@ -65,6 +65,7 @@ import time
 from pathlib import Path
 
 from jaxwing._checks import JaxwingInputError
+from jaxwing._compile import enable_compilation_cache as _enable_compilation_cache
 
 
 class _UsageError(Exception):
@@ -747,36 +748,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "root to tip; a `jaxwing design --json` file works); default: self-design first")
     a.add_argument("--no-divergence", action="store_true", help="skip the divergence eigenproblem")
     return parser
-
-
-def _enable_compilation_cache() -> None:
-    """Keep XLA's compiled solves on disk between runs: a design is a few seconds of
-    computation behind tens of seconds of compilation, and the compiled code only
-    depends on the mesh sizes, so a second `jaxwing design` of the same aircraft (or of
-    another with the same mesh) skips most of it. The directory is `$JAXWING_CACHE_DIR`
-    (empty: no cache), else `~/.cache/jaxwing/xla`; a cache the caller already set (the
-    test suite does) is left alone. Entries are keyed by the program, the jax version
-    and the flags, so a stale one is never used. The exported design programs go to
-    its `programs` subdirectory (`jaxwing._program_cache`, keyed by the sources too)."""
-    import jax
-
-    if jax.config.jax_compilation_cache_dir:
-        return
-    path = os.environ.get("JAXWING_CACHE_DIR", os.path.join(Path.home(), ".cache", "jaxwing", "xla"))
-    if path:
-        jax.config.update("jax_compilation_cache_dir", path)
-        # Every program, the small ones too: a run dispatches a few hundred eager
-        # operations while building the models (30-40 ms to compile each, a few ms to
-        # load). A320, second run with the cache: model setup 8.0 s -> 4.5-4.9 s.
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        # and the traced design programs themselves (jaxwing._program_cache), so that
-        # a second run neither traces nor lowers them
-        from jaxwing import _program_cache
-
-        try:
-            _program_cache.enable(os.path.join(path, "programs"))
-        except OSError as e:  # an unwritable cache costs time, not the run
-            print(f"jaxwing: note: no program cache in {path}: {e}", file=sys.stderr)
 
 
 def main(argv=None) -> int:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxwing._compile import enable_compilation_cache
 from jaxwing.optimisation.problem import DesignVariables, Evaluation, WingboxProblem, case_status
 
 _WALLS = ("upper_skin", "lower_skin", "front_spar", "rear_spar")
@@ -19,10 +20,8 @@ def script_jax_setup(cache: bool = True):
     """The persistent compilation cache of `jaxwing design` for the `optimise/` scripts
     (`~/.cache/jaxwing/xla`, `$JAXWING_CACHE_DIR`, empty disables; `cache=False` leaves
     it off, for timing compilations): a second run skips them."""
-    from jaxwing.cli import _enable_compilation_cache
-
     if cache:
-        _enable_compilation_cache()
+        enable_compilation_cache()
 
 
 def aircraft_setup(name: str):
