@@ -65,6 +65,18 @@ _UNSUPPORTED = object()
 _source_digest: str | None = None
 #: Counters for tests and benchmarks: programs exported, loaded from disk, unsupported.
 stats = {"exported": 0, "loaded": 0, "unsupported": 0}
+#: The custom-call kernels a program may call, by name: (available, custom_call_targets)
+#: functions their module registers when it is imported (`register_custom_calls`), so
+#: that this bottom-layer helper keys, loads and exports programs calling them without
+#: importing the layer that owns them.
+_custom_calls: dict = {}
+
+
+def register_custom_calls(name: str, available, targets) -> None:
+    """Register the kernels `name` whose XLA custom calls traced programs may contain:
+    `available()` says whether they are built and registered with XLA (and registers
+    them), `targets()` names their custom calls."""
+    _custom_calls[name] = (available, targets)
 
 
 def enable(directory: str | os.PathLike, *, packages: tuple = ("jaxwing",)) -> None:
@@ -189,13 +201,12 @@ def _module_source(fun) -> str:
 def _key(fun, options, treedef, avals, static) -> str:
     import jaxlib
 
-    from jaxwing.aerodynamics import native
-
     device = jax.devices()[0]
     parts = [
         _FORMAT, _sources(), jax.__version__, jaxlib.__version__, eqx.__version__,
         str(jax.config.jax_enable_x64), device.platform, getattr(device, "device_kind", ""),
-        f"native={native.available()}",  # the traced programs call the native kernels where available
+        # the traced programs call the registered kernels where they are available
+        *(f"{name}={available()}" for name, (available, _) in _custom_calls.items()),
         f"{fun.__module__}.{fun.__qualname__}", _module_source(fun), repr(sorted(options.items())),
         str(treedef), repr(avals), str(jax.tree.structure(static)), repr(jax.tree.leaves(static)),
     ]
@@ -209,9 +220,8 @@ def _load_or_export(fun, options, treedef, avals, static):
         stats["unsupported"] += 1
         return _UNSUPPORTED
     try:
-        from jaxwing.aerodynamics import native
-
-        native.available()  # registers the kernels' custom calls, which a loaded program may call
+        for available, _ in _custom_calls.values():
+            available()  # registers the kernels' custom calls, which a loaded program may call
         loaded = None
         if path.exists():
             try:
@@ -247,11 +257,10 @@ def _export(fun, treedef, avals, static):
         found["static"] = out_static
         return out_leaves
 
-    from jaxwing.aerodynamics import native
-
-    # the native kernels' custom calls are jaxwing's own: keyed by the sources and by
+    # the registered kernels' custom calls are jaxwing's own: keyed by the sources and by
     # whether the kernels are available (`_key`), and registered before a load compiles
-    disabled = [jax.export.DisabledSafetyCheck.custom_call(name) for name in native.custom_call_targets()]
+    disabled = [jax.export.DisabledSafetyCheck.custom_call(name)
+                for _, targets in _custom_calls.values() for name in targets()]
     exported = jax.export.export(jax.jit(flat), disabled_checks=disabled)(*avals)
     return exported, found["tree"], found["static"]
 

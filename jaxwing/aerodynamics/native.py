@@ -47,6 +47,8 @@ import numpy as np
 from jax.extend.core import Primitive
 from jax.interpreters import ad, batching, mlir
 
+from jaxwing import _program_cache
+
 _SOURCE = Path(__file__).resolve().parent / "_native" / "lattice_kernels.cc"
 _FLAGS = ["-O3", "-std=c++17", "-shared", "-fPIC", "-fopenmp-simd", "-fno-math-errno", "-fno-trapping-math", "-w"]
 #: `VortexLattice(kernels="auto")` uses the native kernels from this many point-filament
@@ -129,6 +131,9 @@ def custom_call_targets() -> tuple[str, ...]:
     """The names of the native kernels' XLA custom calls (for `jax.export`, which
     refuses custom calls it does not know unless told; `jaxwing._program_cache`)."""
     return tuple(_TARGETS)
+
+
+_program_cache.register_custom_calls("native", available, custom_call_targets)
 
 
 # ------------------------------------------------------------------------------ wash
