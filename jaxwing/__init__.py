@@ -1,8 +1,10 @@
 """jaxwing: a differentiable JAX static-aeroelastic solver for wing and wingbox design.
 
-Data flow (one sub-package per step):
+Data flow (one sub-package per step; no module imports a later step, see
+tests/test_layering.py):
 
-    geometry  ->  structures, aerodynamics  ->  coupling  ->  loads  ->  design
+    geometry  ->  structures, aerodynamics  ->  coupling  ->  loads  ->  io (the file
+    reader)  ->  design  ->  optimisation  ->  the CLI and plots
 
 All physics are pure functions of arrays and `equinox.Module` pytrees, in SI units.
 Importing jaxwing enables float64 in JAX: Newton solves and finite-difference checks
