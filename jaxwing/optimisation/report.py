@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxwing._compile import enable_compilation_cache
 from jaxwing.optimisation.problem import DesignVariables, Evaluation, WingboxProblem, case_status
 
 _WALLS = ("upper_skin", "lower_skin", "front_spar", "rear_spar")
@@ -19,17 +20,15 @@ def script_jax_setup(cache: bool = True):
     """The persistent compilation cache of `jaxwing design` for the `optimise/` scripts
     (`~/.cache/jaxwing/xla`, `$JAXWING_CACHE_DIR`, empty disables; `cache=False` leaves
     it off, for timing compilations): a second run skips them."""
-    from jaxwing.cli import _enable_compilation_cache
-
     if cache:
-        _enable_compilation_cache()
+        enable_compilation_cache()
 
 
 def aircraft_setup(name: str):
     """(aircraft, half model, full model or None, aero, cases run, names skipped) for the
     aircraft's critical cases: symmetric ones on the half wing, roll on the full span;
     lateral gusts are skipped (they need side-force surfaces), as `jaxwing design` does."""
-    from jaxwing.aircraft import load_aircraft
+    from jaxwing.io.aircraft import load_aircraft
     from jaxwing.design.build import build_design_model
     from jaxwing.design.sizing import default_aero, lift_slope_function
     from jaxwing.loads.cases import ROLL_KINDS, critical_load_cases
