@@ -142,6 +142,23 @@ def fake_design(files, monkeypatch):
     return calls
 
 
+def test_a_refinement_short_of_its_tolerance_is_warned_about_and_in_the_json(files, fake_design, monkeypatch,
+                                                                               capsys):
+    import dataclasses
+
+    from jaxwing.design import sizing
+
+    d, wing, _ = files
+    inner = sizing.merged_design
+    monkeypatch.setattr(sizing, "merged_design", lambda *a, **kw: dataclasses.replace(
+        inner(*a, **kw), refinement_passes=10, refinement_change=2e-3, refinement_converged=False))
+    out = d / "short.json"
+    assert main(["design", str(wing), "--n-span", "6", "--no-mesh-check", "--no-stability", "--json", str(out)]) == 0
+    assert "refinement did not converge in 10 pass(es)" in capsys.readouterr().out
+    r = json.loads(out.read_text())
+    assert r["refinement_converged"] is False and r["refinement_change"] == 2e-3
+
+
 def test_design_progress_quiet_json_and_plots(files, fake_design, capsys):
     d, wing, t = files
     out, plots = d / "design.json", d / "plots_d"
